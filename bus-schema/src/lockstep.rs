@@ -1,0 +1,114 @@
+//! Lossless sending for `--speed max`: what `RetryUntilDelivered` alone does not guarantee.
+//!
+//! A publisher waits for a full subscriber only while the connection is complete on both
+//! sides. A subscriber that existed *before* the publisher completes its side only when it next
+//! calls `receive()` (or `update_connections()`); until then the publisher fills its buffer and
+//! then `send()` returns without delivering to it (iceoryx2's `NoConnectedReceiverAndBufferIsFull`,
+//! counted as 0 recipients, no error). [`send_lossless`] detects that from the recipient count
+//! and sends the same sample again until every subscriber has it.
+//!
+//! ```no_run
+//! use std::time::Duration;
+//! use bus_schema::{lockstep, ports, EsgSample};
+//!
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! let node = ports::node("ssgc-sim")?;
+//! let esg = ports::open::<_, EsgSample>(&node)?;
+//! let publisher = ports::publisher(&esg)?;
+//! if !lockstep::wait_for_subscribers(&esg, 1, Duration::from_secs(10)) {
+//!     return Err("no ssgc-service subscribed to ssgc/esg".into());
+//! }
+//! let sample = EsgSample { h1_pickoff: [0.0, 0.0, 1.0], ..EsgSample::default() };
+//! lockstep::send_lossless(&publisher, &esg, sample, Duration::from_secs(10))?;
+//! # Ok(())
+//! # }
+//! ```
+
+use core::time::Duration;
+use std::time::Instant;
+
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::SendError;
+use iceoryx2::prelude::*;
+
+use crate::ports::PubSubService;
+use crate::qos::Topic;
+
+/// Pause between two attempts while a subscriber completes its connection.
+const RETRY_PAUSE: Duration = Duration::from_micros(100);
+
+/// Why [`send_lossless`] failed.
+#[derive(Debug, Clone, thiserror::Error)]
+pub enum SendLosslessError {
+    /// iceoryx2 failed to send; `UnableToDeliver` after [`crate::qos::LOCKSTEP_STALL_TIMEOUT`]
+    /// means a subscriber stopped reading (stuck, or dead and not yet cleaned up).
+    #[error("cannot send on {service}: {source}")]
+    Send {
+        /// The service name.
+        service: String,
+        /// The cause.
+        source: SendError,
+    },
+    /// A subscriber did not complete its connection within the timeout.
+    #[error("{service}: reached {reached} of {expected} subscribers within {timeout:?}")]
+    NotDelivered {
+        /// The service name.
+        service: String,
+        /// Subscribers reached by the last attempt.
+        reached: usize,
+        /// Subscribers registered with the service.
+        expected: usize,
+        /// The timeout.
+        timeout: Duration,
+    },
+}
+
+/// Waits until the service has at least `count` subscribers; false on timeout.
+pub fn wait_for_subscribers<S: Service, T: Topic>(
+    service: &PubSubService<S, T>,
+    count: usize,
+    timeout: Duration,
+) -> bool {
+    let start = Instant::now();
+    while service.dynamic_config().number_of_subscribers() < count {
+        if start.elapsed() > timeout {
+            return false;
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    true
+}
+
+/// Sends `value` until every subscriber registered with the service has received it, and
+/// returns the number reached. Sending again reaches connected subscribers twice: their
+/// [`crate::SequenceTracker`] rejects the copy as `DuplicateSeq` (this happens only if a
+/// subscriber is still connecting while another is already connected).
+pub fn send_lossless<S: Service, T: Topic>(
+    publisher: &Publisher<S, T, ()>,
+    service: &PubSubService<S, T>,
+    value: T,
+    timeout: Duration,
+) -> Result<usize, SendLosslessError> {
+    let start = Instant::now();
+    loop {
+        let expected = service.dynamic_config().number_of_subscribers();
+        let reached = publisher
+            .send_copy(value)
+            .map_err(|source| SendLosslessError::Send {
+                service: service.name().to_string(),
+                source,
+            })?;
+        if reached >= expected {
+            return Ok(reached);
+        }
+        if start.elapsed() > timeout {
+            return Err(SendLosslessError::NotDelivered {
+                service: service.name().to_string(),
+                reached,
+                expected,
+                timeout,
+            });
+        }
+        std::thread::sleep(RETRY_PAUSE);
+    }
+}

@@ -1,0 +1,4 @@
+//! The pure estimation core that the process shell drives: no I/O, no clock.
+
+pub mod estimator;
+pub mod inputs;
