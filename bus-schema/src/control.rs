@@ -115,7 +115,10 @@ impl ControlRequest {
     pub fn validate(&self) -> Result<ControlCommand, ControlError> {
         let no_arg = |c| match self.arg {
             0 => Ok(c),
-            arg => Err(ControlError::UnexpectedArgument { command: self.command, arg }),
+            arg => Err(ControlError::UnexpectedArgument {
+                command: self.command,
+                arg,
+            }),
         };
         match self.command {
             COMMAND_SET_MODE => match Mode::from_u32(self.arg) {
@@ -252,7 +255,11 @@ impl ControlResponse {
 
     /// The text up to the first NUL (its valid UTF-8 prefix, should a peer send bad bytes).
     pub fn message(&self) -> &str {
-        let end = self.message.iter().position(|b| *b == 0).unwrap_or(CONTROL_MESSAGE_LEN);
+        let end = self
+            .message
+            .iter()
+            .position(|b| *b == 0)
+            .unwrap_or(CONTROL_MESSAGE_LEN);
         let bytes = &self.message[..end];
         match core::str::from_utf8(bytes) {
             Ok(s) => s,
@@ -276,13 +283,29 @@ mod tests {
         ] {
             assert_eq!(ControlRequest::new(c).validate(), Ok(c));
         }
-        let raw = |command, arg| ControlRequest { command, arg, ..ControlRequest::default() };
-        assert_eq!(raw(0, 0).validate(), Err(ControlError::UnknownCommand { code: 0 }));
-        assert_eq!(raw(COMMAND_SET_MODE, 0).validate(), Err(ControlError::InvalidMode { arg: 0 }));
-        assert_eq!(raw(COMMAND_SET_MODE, 3).validate(), Err(ControlError::InvalidMode { arg: 3 }));
+        let raw = |command, arg| ControlRequest {
+            command,
+            arg,
+            ..ControlRequest::default()
+        };
+        assert_eq!(
+            raw(0, 0).validate(),
+            Err(ControlError::UnknownCommand { code: 0 })
+        );
+        assert_eq!(
+            raw(COMMAND_SET_MODE, 0).validate(),
+            Err(ControlError::InvalidMode { arg: 0 })
+        );
+        assert_eq!(
+            raw(COMMAND_SET_MODE, 3).validate(),
+            Err(ControlError::InvalidMode { arg: 3 })
+        );
         let e = raw(COMMAND_RESET_FILTER, 1).validate().unwrap_err();
         assert_eq!(e.reason(), ControlReason::InvalidArgument);
-        assert_eq!(raw(99, 0).validate().unwrap_err().reason(), ControlReason::UnknownCommand);
+        assert_eq!(
+            raw(99, 0).validate().unwrap_err().reason(),
+            ControlReason::UnknownCommand
+        );
     }
 
     #[test]

@@ -43,8 +43,8 @@
 
 pub mod clock;
 pub mod control;
-pub mod payloads;
 pub mod lockstep;
+pub mod payloads;
 pub mod ports;
 pub mod qos;
 pub mod sequence;

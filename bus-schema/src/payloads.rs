@@ -276,7 +276,7 @@ pub struct StatusSample {
     /// σ of the heading; NaN while no heading exists.
     pub heading_sigma_rad: f64,
     /// Last innovations z1, z2 (dimensionless: differences of unit-vector components); in
-    /// correction mode z[0] is the vertical channel z_v and z[1] is NaN.
+    /// correction mode `innovation_z[0]` is the vertical channel z_v and `innovation_z[1]` is NaN.
     pub innovation_z: [f64; 2],
     /// Normalized innovation squared of the last update.
     pub nis: f64,

@@ -9,14 +9,16 @@
 //! consumer's WaitSet wakes on the listener and drains the subscriber.
 //!
 //! **Lossless topics** (`ssgc/esg`, `ssgc/aiding`, `ssgc/truth`): no safe overflow, and
-//! publishers use `BackpressureStrategy::RetryUntilDelivered`: when a subscriber's buffer is
-//! full, `send()` blocks inside the publisher (spin-yield, then sleeps of 100 µs, then 10 ms)
-//! until that subscriber takes a sample, so `--speed max` runs in lockstep and loses nothing.
-//! Consequences: every subscriber of these topics must drain them, and a subscriber that stops
-//! reading stalls the simulator; after [`LOCKSTEP_STALL_TIMEOUT`] `send()` gives up with
-//! `SendError::UnableToDeliver` instead of hanging (a consumer that died without cleanup looks
-//! connected until its node is cleaned up). With no subscriber at all a sample reaches nobody:
-//! a lockstep publisher waits for the consumer to subscribe before it starts.
+//! publishers use `BackpressureStrategy::RetryUntilDelivered`: when a connected subscriber's
+//! buffer is full, `send()` blocks inside the publisher (about 10 000 yields, then sleeps of
+//! 100 µs, then of 10 ms) until that subscriber takes a sample, so `--speed max` runs in
+//! lockstep. Consequences: every subscriber of these topics must drain them, or it stalls the
+//! simulator; after [`LOCKSTEP_STALL_TIMEOUT`] `send()` gives up with
+//! `SendError::UnableToDeliver` instead of hanging (a consumer that died looks connected until
+//! its node is cleaned up). A sample sent while no subscriber exists reaches nobody, and a
+//! subscriber older than the publisher is only half connected until its next `receive()`:
+//! beyond its buffer, samples are dropped, not waited for. Lockstep producers therefore use
+//! [`crate::lockstep::wait_for_subscribers`] and [`crate::lockstep::send_lossless`].
 //!
 //! **Latest-value topics** (`ssgc/attitude`, `ssgc/status`): safe overflow (the oldest sample is
 //! overwritten, a slow client never blocks the service) and a history of 1: a late subscriber

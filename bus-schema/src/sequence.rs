@@ -78,11 +78,17 @@ mod tests {
         assert_eq!(t.check(1, 20), Ok(0));
         assert_eq!(
             t.check(0, 30),
-            Err(ValidationError::DuplicateSeq { seq: 0, last_seq: 1 })
+            Err(ValidationError::DuplicateSeq {
+                seq: 0,
+                last_seq: 1
+            })
         );
         assert_eq!(
             t.check(2, 20),
-            Err(ValidationError::TimeBackwards { t_ns: 20, last_t_ns: 20 })
+            Err(ValidationError::TimeBackwards {
+                t_ns: 20,
+                last_t_ns: 20
+            })
         );
         assert_eq!(t.last_seq(), Some(1));
         assert_eq!(t.check(5, 60), Ok(3));

@@ -285,7 +285,11 @@ fn bounded(field: &'static str, value: f64, limit: f64) -> Check {
     if value.abs() <= limit {
         Ok(())
     } else {
-        Err(ValidationError::HugeValue { field, value, limit })
+        Err(ValidationError::HugeValue {
+            field,
+            value,
+            limit,
+        })
     }
 }
 
@@ -469,23 +473,43 @@ mod tests {
         );
         assert_eq!(
             esg_with(|s| s.specific_force_mps2[1] = f64::INFINITY),
-            Err(E::NonFinite { field: "specific_force_mps2" })
+            Err(E::NonFinite {
+                field: "specific_force_mps2"
+            })
         );
         assert!(matches!(
             esg_with(|s| s.h1_pickoff = [0.6, 0.0, 0.8 + 2e-6]),
-            Err(E::NonUnitVector { field: "h1_pickoff", .. })
+            Err(E::NonUnitVector {
+                field: "h1_pickoff",
+                ..
+            })
         ));
         assert_eq!(esg_with(|s| s.h1_pickoff = [0.6, 0.0, 0.8 + 5e-7]), Ok(()));
         let out = |field, value| Err(E::AngleOutOfRange { field, value });
-        assert_eq!(esg_with(|s| s.case_angle_rad = TAU), out("case_angle_rad", TAU));
-        assert_eq!(esg_with(|s| s.case_angle_rad = -0.1), out("case_angle_rad", -0.1));
-        assert_eq!(esg_with(|s| s.mount_azimuth_rad = 7.0), out("mount_azimuth_rad", 7.0));
-        assert_eq!(esg_with(|s| s.mount_tilt_rad = 1.6), out("mount_tilt_rad", 1.6));
+        assert_eq!(
+            esg_with(|s| s.case_angle_rad = TAU),
+            out("case_angle_rad", TAU)
+        );
+        assert_eq!(
+            esg_with(|s| s.case_angle_rad = -0.1),
+            out("case_angle_rad", -0.1)
+        );
+        assert_eq!(
+            esg_with(|s| s.mount_azimuth_rad = 7.0),
+            out("mount_azimuth_rad", 7.0)
+        );
+        assert_eq!(
+            esg_with(|s| s.mount_tilt_rad = 1.6),
+            out("mount_tilt_rad", 1.6)
+        );
         assert_eq!(esg_with(|s| s.roll_rad = 3.2), out("roll_rad", 3.2));
         assert_eq!(esg_with(|s| s.pitch_rad = -1.6), out("pitch_rad", -1.6));
         assert!(matches!(
             esg_with(|s| s.specific_force_mps2 = [0.0, 0.0, -1001.0]),
-            Err(E::HugeValue { field: "specific_force_mps2", .. })
+            Err(E::HugeValue {
+                field: "specific_force_mps2",
+                ..
+            })
         ));
         assert_eq!(esg_with(|s| s.flags = 1), Err(E::UnknownFlags { bits: 1 }));
     }
@@ -499,25 +523,40 @@ mod tests {
         );
         assert_eq!(
             aiding_with(|s| s.lon_rad = -3.2),
-            Err(E::AngleOutOfRange { field: "lon_rad", value: -3.2 })
+            Err(E::AngleOutOfRange {
+                field: "lon_rad",
+                value: -3.2
+            })
         );
         assert!(matches!(
             aiding_with(|s| s.height_m = 2e5),
-            Err(E::HugeValue { field: "height_m", .. })
+            Err(E::HugeValue {
+                field: "height_m",
+                ..
+            })
         ));
         assert!(matches!(
             aiding_with(|s| s.position_sigma_m = -1.0),
-            Err(E::NegativeSigma { field: "position_sigma_m", .. })
+            Err(E::NegativeSigma {
+                field: "position_sigma_m",
+                ..
+            })
         ));
         assert!(matches!(
             aiding_with(|s| s.ref_heading_rad = TAU),
-            Err(E::AngleOutOfRange { field: "ref_heading_rad", .. })
+            Err(E::AngleOutOfRange {
+                field: "ref_heading_rad",
+                ..
+            })
         ));
         assert_eq!(
             aiding_with(|s| s.flags |= AidingSample::COARSE_HEADING_VALID),
             Err(E::ConflictingFlags { bits: 0b110 })
         );
-        assert_eq!(aiding_with(|s| s.flags |= 1 << 7), Err(E::UnknownFlags { bits: 1 << 7 }));
+        assert_eq!(
+            aiding_with(|s| s.flags |= 1 << 7),
+            Err(E::UnknownFlags { bits: 1 << 7 })
+        );
     }
 
     #[test]
@@ -561,7 +600,12 @@ mod tests {
         assert!(matches!(t.validate(), Err(E::NonUnitVector { .. })));
         let mut t = good_truth();
         t.coefficients_deg_h[11] = f64::NAN;
-        assert_eq!(t.validate(), Err(E::NonFinite { field: "coefficients_deg_h" }));
+        assert_eq!(
+            t.validate(),
+            Err(E::NonFinite {
+                field: "coefficients_deg_h"
+            })
+        );
     }
 
     #[test]
@@ -578,7 +622,15 @@ mod tests {
 
     #[test]
     fn wrap_two_pi_stays_in_range() {
-        for x in [-1e-17, -TAU, 0.0, TAU, 3.0 * TAU + 0.5, -0.5, f64::MIN_POSITIVE] {
+        for x in [
+            -1e-17,
+            -TAU,
+            0.0,
+            TAU,
+            3.0 * TAU + 0.5,
+            -0.5,
+            f64::MIN_POSITIVE,
+        ] {
             let w = wrap_two_pi(x);
             assert!((0.0..TAU).contains(&w), "{x} -> {w}");
         }

@@ -3,8 +3,8 @@
 
 use std::time::{Duration, Instant};
 
-use bus_schema::ports::{self, OpenError};
 use bus_schema::lockstep;
+use bus_schema::ports::{self, OpenError};
 use bus_schema::{
     monotonic_ns, AidingSample, AttitudeSolution, ControlCommand, ControlReason, ControlRequest,
     ControlResponse, EsgSample, Mode, SequenceTracker,
@@ -80,7 +80,10 @@ fn a_subscriber_older_than_the_publisher_drops_beyond_its_buffer_until_it_connec
         .collect::<Result<_, _>>()?;
     let buffer = bus_schema::qos::ESG.subscriber_buffer_size;
     assert!(reached[..buffer].iter().all(|n| *n == 1));
-    assert!(reached[buffer..].iter().all(|n| *n == 0), "dropped, not blocked");
+    assert!(
+        reached[buffer..].iter().all(|n| *n == 0),
+        "dropped, not blocked"
+    );
     let mut count = 0;
     while subscriber.receive()?.is_some() {
         count += 1;
@@ -105,7 +108,11 @@ fn send_lossless_waits_for_a_late_connecting_slow_subscriber(
             let node = ports::node("lossless-producer")?;
             let service = ports::open_as::<_, EsgSample>(&node, &service_name)?;
             let publisher = ports::publisher(&service)?;
-            assert!(lockstep::wait_for_subscribers(&service, 1, Duration::from_secs(5)));
+            assert!(lockstep::wait_for_subscribers(
+                &service,
+                1,
+                Duration::from_secs(5)
+            ));
             let start = Instant::now();
             for seq in 0..N {
                 lockstep::send_lossless(&publisher, &service, esg(seq), Duration::from_secs(5))?;
@@ -137,7 +144,10 @@ fn send_lossless_waits_for_a_late_connecting_slow_subscriber(
     done_tx.send(())?;
     let producer_time = producer.join().expect("producer thread")?;
     assert_eq!(received, N);
-    assert!(producer_time >= Duration::from_millis(200), "{producer_time:?}: it never waited");
+    assert!(
+        producer_time >= Duration::from_millis(200),
+        "{producer_time:?}: it never waited"
+    );
     Ok(())
 }
 
@@ -153,6 +163,10 @@ fn attitude_late_joiner_gets_the_latest_value() -> Result<(), Box<dyn std::error
     let late = ports::subscriber(&service)?;
     // History is handed over by the publisher when it updates its connections, which every
     // send does; a 1 Hz publisher can call update_connections() to serve late joiners sooner.
+    assert!(
+        late.receive()?.is_none(),
+        "nothing before the publisher updates"
+    );
     publisher.update_connections()?;
     let sample = late.receive()?.expect("history sample");
     assert_eq!(sample.seq, 5, "only the latest");
@@ -237,7 +251,9 @@ fn control_request_response_round_trip() -> Result<(), Box<dyn std::error::Error
     let server = ports::control_server(&service)?;
     let client = ports::control_client(&service)?;
 
-    let good = client.send_copy(ControlRequest::new(ControlCommand::SetMode(Mode::Correction)))?;
+    let good = client.send_copy(ControlRequest::new(ControlCommand::SetMode(
+        Mode::Correction,
+    )))?;
     let bad = client.send_copy(ControlRequest {
         command: 42,
         ..ControlRequest::default()
@@ -288,7 +304,11 @@ fn a_connected_lossless_publisher_blocks_until_the_subscriber_reads(
             let service = ports::open_as::<_, EsgSample>(&node, &service_name)?;
             let publisher = ports::publisher(&service)?; // before the subscriber
             ready_tx.send(())?;
-            assert!(lockstep::wait_for_subscribers(&service, 1, Duration::from_secs(5)));
+            assert!(lockstep::wait_for_subscribers(
+                &service,
+                1,
+                Duration::from_secs(5)
+            ));
             let start = Instant::now();
             let reached = (0..N)
                 .map(|seq| publisher.send_copy(esg(seq)))
@@ -319,19 +339,13 @@ fn a_connected_lossless_publisher_blocks_until_the_subscriber_reads(
     done_tx.send(())?;
     let (elapsed, reached) = producer.join().expect("producer thread")?;
     assert_eq!(received, N);
-    assert!(reached.iter().all(|n| *n == 1), "every send reached the subscriber");
-    assert!(elapsed >= Duration::from_millis(150), "{elapsed:?}: send() never blocked");
-    Ok(())
-}
-
-#[test]
-fn scratch_history_without_update() -> Result<(), Box<dyn std::error::Error>> {
-    let node = ports::node("scratch")?;
-    let service = ports::open_as::<_, AttitudeSolution>(&node, &name("scratch", "attitude"))?;
-    let publisher = ports::publisher(&service)?;
-    publisher.send_copy(attitude(1))?;
-    let late = ports::subscriber(&service)?;
-    let got = late.receive()?.map(|s| s.seq);
-    eprintln!("SCRATCH late receive without update: {got:?}");
+    assert!(
+        reached.iter().all(|n| *n == 1),
+        "every send reached the subscriber"
+    );
+    assert!(
+        elapsed >= Duration::from_millis(150),
+        "{elapsed:?}: send() never blocked"
+    );
     Ok(())
 }

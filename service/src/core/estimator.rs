@@ -241,6 +241,24 @@ impl<M: DriftModel> Estimator<M> {
         self.geometry.as_ref()
     }
 
+    /// The estimate with its σ.
+    pub fn snapshot(&self) -> EstimateSnapshot {
+        EstimateSnapshot {
+            mode: self.mode,
+            spin_axis: self.h1.to_array(),
+            coefficients: self.coefficients,
+            coefficient_sigmas: self.prior.coefficient_sigmas,
+            misalignment: self.misalignment,
+            misalignment_sigmas: self.prior.misalignment_sigmas,
+            c_enh: self.c_enh,
+            c_enh_sigmas: self.prior.c_enh_sigmas,
+            innovations: [f64::NAN; 2],
+            nis: f64::NAN,
+            gated: 0,
+            updates: 0,
+        }
+    }
+
     /// The last position received.
     pub fn position(&self) -> Option<&Position> {
         self.position.as_ref()
@@ -428,6 +446,35 @@ impl<M: DriftModel> Estimator<M> {
         self.mode = mode;
         true
     }
+}
+
+/// Everything the shell reports about the estimate: status, estimate CSV, calibration file.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EstimateSnapshot {
+    /// Mode in force.
+    pub mode: Mode,
+    /// ĥ1^i.
+    pub spin_axis: [f64; 3],
+    /// Coefficient estimates and 1σ, deg/h.
+    pub coefficients: [f64; N_COEFFS],
+    /// 1σ of the coefficients, deg/h.
+    pub coefficient_sigmas: [f64; N_COEFFS],
+    /// δ̂, rad.
+    pub misalignment: [f64; 3],
+    /// 1σ of δ̂, rad.
+    pub misalignment_sigmas: [f64; 3],
+    /// Ĉ_ENH, deg/h.
+    pub c_enh: [f64; 3],
+    /// 1σ of Ĉ_ENH, deg/h.
+    pub c_enh_sigmas: [f64; 3],
+    /// The last innovations (z1, z2; z_v in the first slot in correction), NaN before any.
+    pub innovations: [f64; 2],
+    /// Normalized innovation squared of the last update, NaN before any.
+    pub nis: f64,
+    /// Innovations rejected by the χ² gate so far.
+    pub gated: u64,
+    /// Measurement updates applied so far.
+    pub updates: u64,
 }
 
 /// What happened to an aiding message.
