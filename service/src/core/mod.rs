@@ -2,3 +2,5 @@
 
 pub mod estimator;
 pub mod inputs;
+pub mod model;
+pub mod state;
