@@ -8,13 +8,22 @@
 //! assert_eq!(est.mode(), Mode::Init);
 //! ```
 
+use super::ekf::{chi2_threshold, Covariance, ProcessNoise, UpdateError};
 use super::inputs::{AidingInput, EsgInput, HeadingAid, Position};
-use esg_model::chain::{body_from_case, geographic_from_body, inertial_from_geographic, pickoff_from_case};
-use esg_model::drift_model::{perpendicular, DriftModel, HarmonicDriftModel, N_COEFFS};
-use esg_model::earth::{sidereal_angle, wrap_pi, wrap_two_pi, G0, RAD_S_PER_DEG_H};
-use esg_model::frames::{Body, Case, Dcm, Geographic, Inertial, Vec3};
-use esg_model::gyro::{propagate_spin_axis, H2_INERTIAL};
-use esg_model::triad::{TriadError, TriadInputs, MAX_LATITUDE};
+use super::model::{
+    calibration_jacobian, calibration_measurement, calibration_noise_jacobian, drift_jacobian,
+    dynamics_rows, heading_gradient, heading_sensitivity, mapped_drift, position_sigmas_rad,
+    quasi_inertial_frame, vertical_jacobian, vertical_measurement, vertical_noise_jacobian,
+    Epoch, Estimate, HeadingSensitivity, NoiseSigmas,
+};
+use super::state::{StateRow, StateVector, C_ENH, DELTA, H1, H3, K0, N};
+use esg_model::chain::geographic_from_body;
+use esg_model::drift_model::{DriftModel, HarmonicDriftModel, N_COEFFS};
+use esg_model::earth::{wrap_pi, wrap_two_pi, ARCMIN, ARCSEC};
+use esg_model::frames::{Dcm, Inertial, QuasiInertial, Vec3};
+use esg_model::gyro::propagate_spin_axis;
+use esg_model::triad::{TriadError, MAX_LATITUDE};
+use nalgebra::{SMatrix, SVector};
 
 /// Operating mode (ALGORITHMS.md §5.1).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -115,23 +124,96 @@ pub struct StepOutput {
     pub mode: Mode,
     /// The reference heading used is older than two measurement periods (calibration).
     pub reference_stale: bool,
+    /// The mode change this step made, if any.
+    pub mode_change: Option<ModeChange>,
+    /// This step reset the filter covariance.
+    pub reset: bool,
 }
 
 /// The geometry of the last working step, which the filter linearizes about.
 #[derive(Debug, Clone, Copy)]
 pub struct StepGeometry {
-    /// `C^i_kp` from the mode's attitude source.
-    pub inertial_from_case: Dcm<Inertial, Case>,
-    /// `C^i_h`.
-    pub inertial_from_geographic: Dcm<Inertial, Geographic>,
-    /// Measured spin axis in case axes through δ̂, `h^kp = C^kp_kn(δ̂) h1^kn`.
-    pub h_case: Vec3<Case>,
-    /// Specific force in case axes, g0.
-    pub n_case: Vec3<Case>,
+    /// The measured data of the step.
+    pub epoch: Epoch,
     /// Heading used to map the drift (reference or own), rad.
     pub mapping_heading: f64,
     /// The mapped drift ω^i (9), rad/s.
     pub omega: Vec3<Inertial>,
+    /// ∂K/∂x of the output heading.
+    pub heading_gradient: StateRow,
+}
+
+/// Filter settings: process noise, measurement noise, gating, iterated update.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FilterTuning {
+    /// Continuous process noise.
+    pub process: ProcessNoise,
+    /// Pickoff noise 1σ per axis, rad.
+    pub pickoff_sigma: f64,
+    /// IMU roll/pitch noise 1σ, rad.
+    pub roll_pitch_sigma: f64,
+    /// Position 1σ, m, overriding the aiding's own σ when set.
+    pub position_sigma_m: Option<f64>,
+    /// Reference heading 1σ, rad, overriding the aiding's own σ when set.
+    pub ref_heading_sigma: Option<f64>,
+    /// χ² gate probability.
+    pub gate_probability: f64,
+    /// Iterate the update (Gauss–Newton) while the spin-axis σ exceeds this, rad.
+    pub iterate_above_sigma: f64,
+    /// Iterations of the iterated update (1: the plain EKF update).
+    pub max_iterations: u32,
+}
+
+impl Default for FilterTuning {
+    fn default() -> Self {
+        Self {
+            process: ProcessNoise {
+                spin_axis: (0.1 * ARCSEC).powi(2) / 3600.0,
+                coefficients: 1e-8 / 3600.0,
+                misalignment: 0.0,
+                c_enh: 0.0,
+            },
+            pickoff_sigma: 15.0 * ARCSEC,
+            roll_pitch_sigma: 30.0 * ARCSEC,
+            position_sigma_m: None,
+            ref_heading_sigma: None,
+            gate_probability: 0.9999,
+            iterate_above_sigma: 10.0 * ARCMIN,
+            max_iterations: 5,
+        }
+    }
+}
+
+/// Floor of every measurement-noise variance, rad² (0.01″): keeps S invertible on
+/// noise-free data.
+const R_FLOOR: f64 = (0.01 * ARCSEC) * (0.01 * ARCSEC);
+
+/// What the last measurement update did.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct UpdateRecord {
+    /// Innovations (z1, z2), or (z_v, NaN) in correction.
+    pub innovations: [f64; 2],
+    /// Normalized innovation squared.
+    pub nis: f64,
+    /// Degrees of freedom of the update.
+    pub dof: u32,
+    /// Gauss–Newton iterations used.
+    pub iterations: u32,
+}
+
+/// Counters of the filter.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct FilterCounters {
+    /// Updates applied.
+    pub updates: u64,
+    /// Innovations rejected by the χ² gate.
+    pub gated: u64,
+    /// Updates refused because P would lose positive definiteness.
+    pub covariance_refusals: u64,
+    /// Calibration updates skipped: no fresh reference heading.
+    pub skipped_no_reference: u64,
+    /// Filter resets.
+    pub resets: u64,
 }
 
 /// A held reference heading: carried between aiding messages by the increments of the
@@ -144,6 +226,15 @@ struct HeldReference {
     t_ns: u64,
 }
 
+/// A mode change made by a step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ModeChange {
+    /// Mode before.
+    pub from: Mode,
+    /// Mode after.
+    pub to: Mode,
+}
+
 /// The gyrocompass estimation core.
 #[derive(Debug, Clone)]
 pub struct Estimator<M: DriftModel = HarmonicDriftModel> {
@@ -151,21 +242,24 @@ pub struct Estimator<M: DriftModel = HarmonicDriftModel> {
     mode: Mode,
     start_mode: StartMode,
     prior: Prior,
-    /// ĥ1^i, the predicted spin axis.
-    h1: Vec3<Inertial>,
-    coefficients: [f64; N_COEFFS],
-    misalignment: [f64; 3],
-    c_enh: [f64; 3],
-    /// Spin-axis 1σ per axis, rad (from the start-up heading σ until the filter owns it).
-    spin_axis_sigma: f64,
+    tuning: FilterTuning,
+    est: Estimate,
+    cov: Covariance,
+    int: Dcm<QuasiInertial, Inertial>,
+    f_rows: SMatrix<f64, 2, N>,
     last_t_ns: Option<u64>,
     omega: Vec3<Inertial>,
     position: Option<Position>,
     reference: Option<HeldReference>,
+    fresh_reference: Option<(f64, f64)>,
     coarse: Option<(f64, f64)>,
     pending_aiding: Option<AidingInput>,
+    pending_mode: Option<Mode>,
+    pending_reset: bool,
     own_heading: Option<f64>,
     geometry: Option<StepGeometry>,
+    last_update: UpdateRecord,
+    counters: FilterCounters,
     measurement_period_ns: u64,
 }
 
@@ -179,26 +273,52 @@ impl Estimator<HarmonicDriftModel> {
 impl<M: DriftModel> Estimator<M> {
     /// A core with another drift model and start mode.
     pub fn with_model(model: M, prior: Prior, start_mode: StartMode) -> Self {
+        let tuning = FilterTuning::default();
         Self {
             model,
             mode: Mode::Init,
             start_mode,
             prior,
-            h1: esg_model::gyro::H1_NOMINAL_INERTIAL,
-            coefficients: prior.coefficients,
-            misalignment: prior.misalignment,
-            c_enh: prior.c_enh,
-            spin_axis_sigma: 0.0,
+            tuning,
+            est: Estimate {
+                h1: esg_model::gyro::H1_NOMINAL_INERTIAL,
+                coefficients: prior.coefficients,
+                misalignment: prior.misalignment,
+                c_enh: prior.c_enh,
+            },
+            cov: Covariance::from_sigmas(&[0.0; N], &tuning.process),
+            int: Dcm::identity(),
+            f_rows: SMatrix::zeros(),
             last_t_ns: None,
             omega: Vec3::zeros(),
             position: None,
             reference: None,
+            fresh_reference: None,
             coarse: None,
             pending_aiding: None,
+            pending_mode: None,
+            pending_reset: false,
             own_heading: None,
             geometry: None,
+            last_update: UpdateRecord {
+                innovations: [f64::NAN; 2],
+                nis: f64::NAN,
+                dof: 0,
+                iterations: 0,
+            },
+            counters: FilterCounters::default(),
             measurement_period_ns: 1_000_000_000,
         }
+    }
+
+    /// Sets the filter tuning (before the first sample).
+    pub fn set_tuning(&mut self, tuning: FilterTuning) {
+        self.tuning = tuning;
+    }
+
+    /// The tuning in force.
+    pub fn tuning(&self) -> &FilterTuning {
+        &self.tuning
     }
 
     /// Sets the measurement period used to judge a held reference heading stale.
@@ -218,22 +338,47 @@ impl<M: DriftModel> Estimator<M> {
 
     /// ĥ1^i.
     pub fn spin_axis(&self) -> Vec3<Inertial> {
-        self.h1
+        self.est.h1
+    }
+
+    /// The estimated model values.
+    pub fn estimate(&self) -> &Estimate {
+        &self.est
     }
 
     /// Coefficient estimates, deg/h.
     pub fn coefficients(&self) -> &[f64; N_COEFFS] {
-        &self.coefficients
+        &self.est.coefficients
     }
 
     /// δ̂, rad.
     pub fn misalignment(&self) -> &[f64; 3] {
-        &self.misalignment
+        &self.est.misalignment
     }
 
     /// Ĉ_ENH, deg/h.
     pub fn c_enh(&self) -> &[f64; 3] {
-        &self.c_enh
+        &self.est.c_enh
+    }
+
+    /// The filter covariance (as of the last update).
+    pub fn covariance(&self) -> &Covariance {
+        &self.cov
+    }
+
+    /// The frozen int frame.
+    pub fn quasi_inertial(&self) -> &Dcm<QuasiInertial, Inertial> {
+        &self.int
+    }
+
+    /// Filter counters.
+    pub fn counters(&self) -> &FilterCounters {
+        &self.counters
+    }
+
+    /// The last update.
+    pub fn last_update(&self) -> &UpdateRecord {
+        &self.last_update
     }
 
     /// The geometry of the last working step.
@@ -241,30 +386,42 @@ impl<M: DriftModel> Estimator<M> {
         self.geometry.as_ref()
     }
 
-    /// The estimate with its σ.
-    pub fn snapshot(&self) -> EstimateSnapshot {
-        EstimateSnapshot {
-            mode: self.mode,
-            spin_axis: self.h1.to_array(),
-            coefficients: self.coefficients,
-            coefficient_sigmas: self.prior.coefficient_sigmas,
-            misalignment: self.misalignment,
-            misalignment_sigmas: self.prior.misalignment_sigmas,
-            c_enh: self.c_enh,
-            c_enh_sigmas: self.prior.c_enh_sigmas,
-            innovations: [f64::NAN; 2],
-            nis: f64::NAN,
-            gated: 0,
-            updates: 0,
-        }
-    }
-
     /// The last position received.
     pub fn position(&self) -> Option<&Position> {
         self.position.as_ref()
     }
 
-    /// Switches to `mode` (commanded). INIT cannot be commanded; correction needs ĥ1.
+    /// The estimate with its σ.
+    pub fn snapshot(&self) -> EstimateSnapshot {
+        let (mut cs, mut ds, mut es) = (
+            self.prior.coefficient_sigmas,
+            self.prior.misalignment_sigmas,
+            self.prior.c_enh_sigmas,
+        );
+        if self.mode != Mode::Init {
+            let sig = self.cov.sigmas();
+            cs.iter_mut().enumerate().for_each(|(j, v)| *v = sig[K0 + j]);
+            ds.iter_mut().enumerate().for_each(|(j, v)| *v = sig[DELTA + j]);
+            es.iter_mut().enumerate().for_each(|(j, v)| *v = sig[C_ENH + j]);
+        }
+        EstimateSnapshot {
+            mode: self.mode,
+            spin_axis: self.est.h1.to_array(),
+            coefficients: self.est.coefficients,
+            coefficient_sigmas: cs,
+            misalignment: self.est.misalignment,
+            misalignment_sigmas: ds,
+            c_enh: self.est.c_enh,
+            c_enh_sigmas: es,
+            innovations: self.last_update.innovations,
+            nis: self.last_update.nis,
+            gated: self.counters.gated,
+            updates: self.counters.updates,
+        }
+    }
+
+    /// Requests a mode (commanded); applied at the next working step that makes no filter
+    /// reset. INIT cannot be commanded.
     pub fn set_mode(&mut self, mode: Mode) -> Result<(), ModeError> {
         match (self.mode, mode) {
             (_, Mode::Init) => Err(ModeError::InitNotCommandable),
@@ -277,10 +434,16 @@ impl<M: DriftModel> Estimator<M> {
             }
             (a, b) if a == b => Ok(()),
             (_, b) => {
-                self.mode = b;
+                self.pending_mode = Some(b);
                 Ok(())
             }
         }
+    }
+
+    /// Requests a filter reset: P back to its a-priori values, estimates kept; applied at the
+    /// next working step.
+    pub fn reset_filter(&mut self) {
+        self.pending_reset = true;
     }
 
     /// Takes an aiding message; it is applied at the working step whose time reaches its time
@@ -295,8 +458,8 @@ impl<M: DriftModel> Estimator<M> {
         outcome
     }
 
-    /// One working step: propagate ĥ1 to the sample's time, apply a due aiding message, and
-    /// solve the heading.
+    /// One working step: propagate ĥ1 and Φ to the sample's time, apply a due aiding message
+    /// (measurement update), and solve the heading.
     pub fn step(&mut self, esg: &EsgInput) -> Result<StepOutput, StepError> {
         if let Some(last) = self.last_t_ns {
             if esg.t_ns <= last {
@@ -308,37 +471,69 @@ impl<M: DriftModel> Estimator<M> {
             if self.mode != Mode::Init {
                 let dt = (esg.t_ns - last) as f64 * 1e-9;
                 // (8): rotation by the rate of the previous step over dt.
-                self.h1 = propagate_spin_axis(&self.h1, &self.omega, dt);
+                self.est.h1 = propagate_spin_axis(&self.est.h1, &self.omega, dt);
+                self.cov.accumulate(&self.f_rows, dt);
             }
         }
         self.last_t_ns = Some(esg.t_ns);
 
+        let mut measurement_due = false;
         if let Some(aid) = self.pending_aiding {
             if aid.t_ns <= esg.t_ns {
                 self.pending_aiding = None;
                 self.take_aiding(&aid);
+                measurement_due = true;
             }
         }
 
         let position = self.position.ok_or(StepError::Initialising)?;
-        if self.mode == Mode::Init && !self.try_initialise(esg, &position) {
-            return Err(StepError::Initialising);
-        }
         if position.lat.abs() > MAX_LATITUDE {
             return Err(TriadError::PolarLatitude {
                 lat_deg: position.lat.to_degrees(),
             }
             .into());
         }
+        let epoch = Epoch::new(
+            esg.t_ns,
+            esg.h1_pickoff,
+            esg.mount_azimuth,
+            esg.mount_tilt,
+            esg.case_angle,
+            esg.pitch,
+            esg.roll,
+            esg.specific_force,
+            position.lat,
+            position.lon,
+        );
 
-        let s = sidereal_angle(esg.t_ns);
-        let c_i_h = inertial_from_geographic(position.lat, position.lon, s);
-        let c_c_kp = body_from_case(esg.mount_azimuth, esg.mount_tilt, esg.case_angle);
-        let c_kp_kn = pickoff_from_case(&self.misalignment).transpose();
-        let h_case: Vec3<Case> = (c_kp_kn * esg.h1_pickoff).normalize();
-        let h1_body: Vec3<Body> = c_c_kp * h_case;
-        let triad = TriadInputs::new(h1_body, &self.h1, &H2_INERTIAL, &c_i_h, esg.pitch, esg.roll)?;
+        let mut mode_change = None;
+        let mut reset_now = false;
+        if self.mode == Mode::Init {
+            let from = self.mode;
+            if !self.try_initialise(&epoch, &position)? {
+                return Err(StepError::Initialising);
+            }
+            mode_change = Some(ModeChange { from, to: self.mode });
+        } else {
+            if self.pending_reset {
+                self.pending_reset = false;
+                self.reset_covariance(&position);
+                reset_now = true;
+            }
+            if measurement_due {
+                self.cov.propagate();
+                self.measurement_update(&epoch, &position);
+            }
+            // A switch never happens in the step of a reset (§5.1): it waits one step.
+            if let (Some(m), false) = (self.pending_mode, reset_now) {
+                self.pending_mode = None;
+                mode_change = Some(ModeChange { from: self.mode, to: m });
+                self.mode = m;
+            }
+        }
+        self.fresh_reference = None;
 
+        let triad = epoch.triad_inputs(&self.est)?;
         // Own heading: the fixed point of §4, started from the last solution.
         let guess = self
             .own_heading
@@ -349,6 +544,7 @@ impl<M: DriftModel> Estimator<M> {
         self.own_heading = Some(own);
 
         let mut reference_stale = false;
+        let correction = self.mode == Mode::Correction;
         let (mapping_heading, heading) = match (self.mode, self.reference) {
             (Mode::Calibration, Some(r)) => {
                 reference_stale = esg.t_ns.saturating_sub(r.t_ns) > 2 * self.measurement_period_ns;
@@ -358,45 +554,168 @@ impl<M: DriftModel> Estimator<M> {
             _ => (own, own),
         };
 
-        let c_i_kp = c_i_h * geographic_from_body(mapping_heading, esg.pitch, esg.roll) * c_c_kp;
-        let n_case: Vec3<Case> = c_c_kp.transpose() * esg.specific_force.scale(1.0 / G0);
-        self.omega = self.mapped_drift(&h_case, &n_case, &c_i_kp, &c_i_h);
+        let sens = heading_sensitivity(&self.est, &epoch, &self.int, mapping_heading)?;
+        let grad = heading_gradient(&sens, correction);
+        self.omega = mapped_drift(&self.model, &self.est, &epoch, mapping_heading);
+        let drift_jac = drift_jacobian(
+            &self.model,
+            &self.est,
+            &epoch,
+            mapping_heading,
+            correction.then_some(&grad),
+        );
+        self.f_rows = dynamics_rows(&drift_jac, &self.omega, &self.est.h1, &self.int);
         self.geometry = Some(StepGeometry {
-            inertial_from_case: c_i_kp,
-            inertial_from_geographic: c_i_h,
-            h_case,
-            n_case,
+            epoch,
             mapping_heading,
             omega: self.omega,
+            heading_gradient: grad,
         });
 
         Ok(StepOutput {
             heading,
-            heading_sigma: self.heading_sigma(&position),
+            heading_sigma: self.heading_sigma(&sens, &grad, correction),
             pitch: esg.pitch,
             roll: esg.roll,
             mode: self.mode,
             reference_stale,
+            mode_change,
+            reset: reset_now,
         })
     }
 
-    /// ω^i = C^i_kp ω⊥^kp + C^i_h Ĉ_ENH (9) with the estimated model.
-    fn mapped_drift(
-        &self,
-        h_case: &Vec3<Case>,
-        n_case: &Vec3<Case>,
-        c_i_kp: &Dcm<Inertial, Case>,
-        c_i_h: &Dcm<Inertial, Geographic>,
-    ) -> Vec3<Inertial> {
-        let w = self.model.drift(&self.coefficients, &h_case.v, &n_case.v);
-        let w_perp = Vec3::<Case>::from_vector(perpendicular(&w, &h_case.v));
-        let c = Vec3::<Geographic>::from_array(self.c_enh).scale(RAD_S_PER_DEG_H);
-        *c_i_kp * w_perp + *c_i_h * c
+    /// σ_K² = ∂K/∂x P ∂K/∂xᵀ plus the attitude source: pickoff and roll/pitch noise through the
+    /// heading (and the fixed point in correction), the reference heading in calibration.
+    fn heading_sigma(&self, s: &HeadingSensitivity, grad: &StateRow, own: bool) -> f64 {
+        let gain = if own { 1.0 / (1.0 - s.by_h2_heading) } else { 1.0 };
+        let sp = self.tuning.pickoff_sigma * gain;
+        let sr = self.tuning.roll_pitch_sigma * gain;
+        let mut v = self.cov.output_variance(grad);
+        v += s.by_pickoff.iter().map(|g| (g * sp).powi(2)).sum::<f64>();
+        v += s.by_roll_pitch.iter().map(|g| (g * sr).powi(2)).sum::<f64>();
+        if !own {
+            if let Some(r) = self.reference {
+                v += (s.by_h2_heading * r.sigma).powi(2);
+            }
+        }
+        v.max(0.0).sqrt()
     }
 
-    /// Heading σ from the spin-axis σ through (22): δK ≈ |Δh_horizontal| / cos φ.
-    fn heading_sigma(&self, position: &Position) -> f64 {
-        self.spin_axis_sigma / position.lat.cos().max(1e-3)
+    fn noise_sigmas(&self, position: &Position, ref_sigma: f64) -> NoiseSigmas {
+        let sigma_m = self.tuning.position_sigma_m.unwrap_or(position.sigma_m);
+        let (s_lat, s_lon) = position_sigmas_rad(position.lat, position.height, sigma_m);
+        let p = self.tuning.pickoff_sigma;
+        let r = self.tuning.roll_pitch_sigma;
+        [
+            p,
+            p,
+            p,
+            r,
+            r,
+            s_lat,
+            s_lon,
+            self.tuning.ref_heading_sigma.unwrap_or(ref_sigma),
+        ]
+    }
+
+    /// The mode's measurement update: z1, z2 with the reference heading in calibration, the
+    /// vertical channel z_v in correction; iterated (Gauss–Newton) while the spin axis is
+    /// uncertain; χ²-gated; Joseph form; full-state feedback and a new int frame.
+    fn measurement_update(&mut self, epoch: &Epoch, position: &Position) {
+        let iterations = if self.cov.spin_axis_sigma() > self.tuning.iterate_above_sigma {
+            self.tuning.max_iterations.max(1)
+        } else {
+            1
+        };
+        let int = self.int;
+        let result = match self.mode {
+            Mode::Calibration => {
+                let Some((k_ref, ref_sigma)) = self.fresh_reference else {
+                    self.counters.skipped_no_reference += 1;
+                    return;
+                };
+                let sig = self.noise_sigmas(position, ref_sigma);
+                let g = calibration_noise_jacobian(&self.est, epoch, k_ref, &int);
+                let r = noise_covariance(&g, &sig);
+                self.iterated_update::<2>(
+                    iterations,
+                    &r,
+                    |est| SVector::<f64, 2>::from(calibration_measurement(est, epoch, k_ref, &int)),
+                    |est| calibration_jacobian(est, epoch, k_ref, &int),
+                )
+            }
+            Mode::Correction => {
+                let sig = self.noise_sigmas(position, 0.0);
+                let g = vertical_noise_jacobian(&self.est, epoch);
+                let r = noise_covariance(&g, &sig);
+                self.iterated_update::<1>(
+                    iterations,
+                    &r,
+                    |est| SVector::<f64, 1>::new(vertical_measurement(est, epoch)),
+                    |est| vertical_jacobian(est, epoch, &int),
+                )
+            }
+            Mode::Init => return,
+        };
+        match result {
+            Ok(x) => {
+                let mut xs = [0.0; N];
+                xs.copy_from_slice(x.as_slice());
+                self.est = self.est.corrected(&xs, &self.int);
+                if let Ok(int) = quasi_inertial_frame(&self.est.h1) {
+                    self.int = int;
+                }
+                self.counters.updates += 1;
+            }
+            Err(UpdateError::Gated { .. }) => self.counters.gated += 1,
+            Err(_) => self.counters.covariance_refusals += 1,
+        }
+    }
+
+    /// Gauss–Newton iterated update on c (the estimated error): y_i = z(est − c_i) + H_i c_i,
+    /// c_{i+1} = K_i y_i; the first iteration is the plain EKF update and sets the gate.
+    fn iterated_update<const D: usize>(
+        &mut self,
+        iterations: u32,
+        r: &SMatrix<f64, D, D>,
+        z: impl Fn(&Estimate) -> SVector<f64, D>,
+        h: impl Fn(&Estimate) -> SMatrix<f64, D, N>,
+    ) -> Result<StateVector, UpdateError> {
+        let z0 = z(&self.est);
+        let h0 = h(&self.est);
+        let (mut k, s) = self.cov.gain(&h0, r)?;
+        let nis = Covariance::nis(&z0, &s)?;
+        self.last_update = UpdateRecord {
+            innovations: [z0[0], if D > 1 { z0[D - 1] } else { f64::NAN }],
+            nis,
+            dof: D as u32,
+            iterations: 1,
+        };
+        let threshold = chi2_threshold(D, self.tuning.gate_probability);
+        if !nis.is_finite() || nis > threshold {
+            return Err(UpdateError::Gated { nis, threshold });
+        }
+        let mut c = k * z0;
+        let mut h_last = h0;
+        for i in 1..iterations {
+            let mut cs = [0.0; N];
+            cs.copy_from_slice(c.as_slice());
+            let est_i = self.est.corrected(&cs, &self.int);
+            let hi = h(&est_i);
+            let yi = z(&est_i) + hi * c;
+            let (ki, _) = self.cov.gain(&hi, r)?;
+            let next = ki * yi;
+            let change = (next - c).norm();
+            c = next;
+            k = ki;
+            h_last = hi;
+            self.last_update.iterations = i + 1;
+            if change < 1e-12 {
+                break;
+            }
+        }
+        self.cov.joseph(&k, &h_last, r)?;
+        Ok(c)
     }
 
     fn take_aiding(&mut self, aid: &AidingInput) {
@@ -405,6 +724,7 @@ impl<M: DriftModel> Estimator<M> {
         }
         match aid.heading {
             HeadingAid::Reference { heading, sigma } => {
+                self.fresh_reference = Some((heading, sigma));
                 self.reference = Some(HeldReference {
                     heading,
                     sigma,
@@ -417,9 +737,39 @@ impl<M: DriftModel> Estimator<M> {
         }
     }
 
+    /// The a-priori covariance: spin axis from the start-up heading σ, the rest from the prior.
+    fn initial_sigmas(&self, heading_sigma: f64, lat: f64) -> [f64; N] {
+        let mut s = [0.0; N];
+        // A heading error δK tilts ĥ1 horizontally by δK cos φ (22); pickoff and roll/pitch
+        // errors of the forming sample add.
+        let h = ((heading_sigma * lat.cos()).powi(2)
+            + self.tuning.pickoff_sigma.powi(2)
+            + self.tuning.roll_pitch_sigma.powi(2))
+        .sqrt()
+        .max(ARCSEC);
+        s[H1] = h;
+        s[H3] = h;
+        s[K0..K0 + N_COEFFS].copy_from_slice(&self.prior.coefficient_sigmas);
+        s[DELTA..DELTA + 3].copy_from_slice(&self.prior.misalignment_sigmas);
+        s[C_ENH..C_ENH + 3].copy_from_slice(&self.prior.c_enh_sigmas);
+        for v in &mut s {
+            *v = v.max(1e-9);
+        }
+        s
+    }
+
+    fn reset_covariance(&mut self, position: &Position) {
+        let heading_sigma = (self.cov.spin_axis_sigma() / position.lat.cos().max(1e-3)).max(10.0 * ARCMIN);
+        self.cov = Covariance::from_sigmas(
+            &self.initial_sigmas(heading_sigma, position.lat),
+            &self.tuning.process,
+        );
+        self.counters.resets += 1;
+    }
+
     /// INIT → a working mode once position and a usable heading are known: ĥ1^i(t0) =
     /// C^i_c C^c_kn h1^kn,S (8).
-    fn try_initialise(&mut self, esg: &EsgInput, position: &Position) -> bool {
+    fn try_initialise(&mut self, epoch: &Epoch, position: &Position) -> Result<bool, StepError> {
         let want_correction = match self.start_mode {
             StartMode::Correction => true,
             StartMode::Calibration => false,
@@ -429,23 +779,42 @@ impl<M: DriftModel> Estimator<M> {
             (false, Some(r), _) => (r.heading, r.sigma, Mode::Calibration),
             (true, _, Some((h, s))) => (h, s, Mode::Correction),
             (true, Some(r), None) => (r.heading, r.sigma, Mode::Correction),
-            _ => return false,
+            _ => return Ok(false),
         };
-        let s = sidereal_angle(esg.t_ns);
-        let c_i_h = inertial_from_geographic(position.lat, position.lon, s);
-        let c_i_c = c_i_h * geographic_from_body(heading, esg.pitch, esg.roll);
-        let c_c_kn = body_from_case(esg.mount_azimuth, esg.mount_tilt, esg.case_angle)
-            * pickoff_from_case(&self.misalignment).transpose();
-        self.h1 = esg_model::gyro::spin_axis_inertial(&c_i_c, &c_c_kn, &esg.h1_pickoff);
-        // A heading error δK tilts ĥ1 horizontally by δK cos φ (22).
-        self.spin_axis_sigma = sigma * position.lat.cos();
+        let c_i_c = epoch.inertial_from_geographic()
+            * geographic_from_body(heading, epoch.pitch, epoch.roll);
+        let h1_body = epoch.body_from_case * epoch.spin_axis_case(&self.est.misalignment);
+        self.est.h1 = (c_i_c * h1_body).normalize();
+        self.int = quasi_inertial_frame(&self.est.h1)?;
+        self.cov = Covariance::from_sigmas(
+            &self.initial_sigmas(sigma, position.lat),
+            &self.tuning.process,
+        );
         self.own_heading = Some(heading);
         if let Some(r) = self.reference.as_mut() {
             r.own_at_fix = heading;
         }
         self.mode = mode;
-        true
+        Ok(true)
     }
+}
+
+/// R = G Σ Gᵀ with a floor on the diagonal.
+fn noise_covariance<const D: usize>(
+    g: &SMatrix<f64, D, 8>,
+    sigmas: &NoiseSigmas,
+) -> SMatrix<f64, D, D> {
+    let mut gs = *g;
+    for (j, s) in sigmas.iter().enumerate() {
+        for r in 0..D {
+            gs[(r, j)] *= s;
+        }
+    }
+    let mut r = gs * gs.transpose();
+    for i in 0..D {
+        r[(i, i)] = r[(i, i)].max(R_FLOOR);
+    }
+    r
 }
 
 /// Everything the shell reports about the estimate: status, estimate CSV, calibration file.

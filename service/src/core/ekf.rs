@@ -1,0 +1,267 @@
+//! Covariance bookkeeping of the 20-state extended Kalman filter (§5.2–§5.4): the transition
+//! matrix Φ = E + F dT + F² dT²/2 accumulated at the working rate using that only two rows of F
+//! are non-zero, P = Φ P Φᵀ + Q at the measurement instant, the Joseph-form update with χ²
+//! gating, a symmetric positive-definite P, and variances of outputs between updates.
+
+use super::state::{StateMatrix, StateRow, StateVector, H1, H3, N};
+use nalgebra::{Matrix2, SMatrix, SVector};
+
+/// Dimension of the parameter part of the state (everything but Δh1, Δh3).
+const NP: usize = N - 2;
+
+/// Continuous process-noise intensities, per second, in state units.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ProcessNoise {
+    /// Spin-axis noise on Δh1 and Δh3, rad²/s.
+    pub spin_axis: f64,
+    /// Coefficient random walk, (deg/h)²/s.
+    pub coefficients: f64,
+    /// Misalignment random walk, rad²/s.
+    pub misalignment: f64,
+    /// C_ENH random walk, (deg/h)²/s.
+    pub c_enh: f64,
+}
+
+impl ProcessNoise {
+    fn diagonal(&self) -> [f64; N] {
+        let mut q = [0.0; N];
+        q[H1] = self.spin_axis;
+        q[H3] = self.spin_axis;
+        for v in &mut q[super::state::K0..super::state::DELTA] {
+            *v = self.coefficients;
+        }
+        for v in &mut q[super::state::DELTA..super::state::C_ENH] {
+            *v = self.misalignment;
+        }
+        for v in &mut q[super::state::C_ENH..] {
+            *v = self.c_enh;
+        }
+        q
+    }
+}
+
+/// χ² threshold for `dof` degrees of freedom at probability `p` (dof 1 or 2).
+pub fn chi2_threshold(dof: usize, p: f64) -> f64 {
+    match dof {
+        2 => -2.0 * (1.0 - p).ln(),
+        _ => {
+            // P(χ²₁ ≤ x) = erf(√(x/2)): bisection, monotone.
+            let (mut lo, mut hi) = (0.0_f64, 200.0_f64);
+            for _ in 0..200 {
+                let mid = 0.5 * (lo + hi);
+                if libm::erf((mid / 2.0).sqrt()) < p {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            0.5 * (lo + hi)
+        }
+    }
+}
+
+/// Why a measurement update was not applied.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum UpdateError {
+    /// The innovation failed the χ² gate.
+    #[error("innovation gated: NIS {nis:.2} > {threshold:.2}")]
+    Gated {
+        /// Normalized innovation squared.
+        nis: f64,
+        /// Gate threshold.
+        threshold: f64,
+    },
+    /// S was not invertible.
+    #[error("innovation covariance singular")]
+    SingularInnovation,
+    /// The updated P was not positive definite: the update was discarded.
+    #[error("updated covariance not positive definite")]
+    NotPositiveDefinite,
+}
+
+/// The filter's covariance and the transition accumulated since the last update.
+#[derive(Debug, Clone)]
+pub struct Covariance {
+    p: StateMatrix,
+    /// Φ_k = [[a, b], [0, I]] accumulated since the last propagation.
+    phi_a: Matrix2<f64>,
+    phi_b: SMatrix<f64, 2, NP>,
+    elapsed_s: f64,
+    q: [f64; N],
+}
+
+impl Covariance {
+    /// A diagonal P from 1σ values.
+    pub fn from_sigmas(sigmas: &[f64; N], noise: &ProcessNoise) -> Self {
+        let mut p = StateMatrix::zeros();
+        for i in 0..N {
+            p[(i, i)] = sigmas[i] * sigmas[i];
+        }
+        Self {
+            p,
+            phi_a: Matrix2::identity(),
+            phi_b: SMatrix::zeros(),
+            elapsed_s: 0.0,
+            q: noise.diagonal(),
+        }
+    }
+
+    /// P as of the last propagation or update.
+    pub fn matrix(&self) -> &StateMatrix {
+        &self.p
+    }
+
+    /// Replaces P (checkpoint restore, tests).
+    pub fn set_matrix(&mut self, p: StateMatrix) {
+        self.p = p;
+    }
+
+    /// Accumulates one working step: Φ_j = E + F dT + F² dT²/2, Φ_k ← Φ_j Φ_k. `f` holds the
+    /// two non-zero rows of F.
+    pub fn accumulate(&mut self, f: &SMatrix<f64, 2, N>, dt: f64) {
+        let a = f.fixed_view::<2, 2>(0, 0).into_owned();
+        let b = f.fixed_view::<2, NP>(0, 2).into_owned();
+        // F² = [[A², A B], [0, 0]].
+        let aj = Matrix2::identity() + a * dt + a * a * (dt * dt * 0.5);
+        let bj = (Matrix2::identity() + a * (dt * 0.5)) * b * dt;
+        self.phi_b = aj * self.phi_b + bj;
+        self.phi_a = aj * self.phi_a;
+        self.elapsed_s += dt;
+    }
+
+    fn phi(&self) -> StateMatrix {
+        let mut phi = StateMatrix::identity();
+        phi.fixed_view_mut::<2, 2>(0, 0).copy_from(&self.phi_a);
+        phi.fixed_view_mut::<2, NP>(0, 2).copy_from(&self.phi_b);
+        phi
+    }
+
+    /// P ← Φ P Φᵀ + Q_k, Q_k = ½ (Φ Q Φᵀ + Q) T (trapezoid); restarts the accumulation.
+    pub fn propagate(&mut self) {
+        let phi = self.phi();
+        let t = self.elapsed_s;
+        let mut qd = StateMatrix::zeros();
+        for i in 0..N {
+            qd[(i, i)] = self.q[i];
+        }
+        let qk = (phi * qd * phi.transpose() + qd) * (0.5 * t);
+        self.p = phi * self.p * phi.transpose() + qk;
+        self.symmetrize();
+        self.phi_a = Matrix2::identity();
+        self.phi_b = SMatrix::zeros();
+        self.elapsed_s = 0.0;
+    }
+
+    /// Variance of the output `g · x` now, between updates: (g Φ_k) P (g Φ_k)ᵀ + g Q gᵀ T.
+    pub fn output_variance(&self, g: &StateRow) -> f64 {
+        let gh = g.fixed_view::<1, 2>(0, 0).into_owned();
+        let mut gp = *g;
+        gp.fixed_view_mut::<1, 2>(0, 0).copy_from(&(gh * self.phi_a));
+        let gb = gh * self.phi_b;
+        for j in 0..NP {
+            gp[2 + j] += gb[j];
+        }
+        let mut v = (gp * self.p * gp.transpose())[0];
+        for i in 0..N {
+            v += g[i] * g[i] * self.q[i] * self.elapsed_s;
+        }
+        v
+    }
+
+    /// The Kalman gain and S for measurement rows `h` with noise covariance `r`.
+    pub fn gain<const M: usize>(
+        &self,
+        h: &SMatrix<f64, M, N>,
+        r: &SMatrix<f64, M, M>,
+    ) -> Result<(SMatrix<f64, N, M>, SMatrix<f64, M, M>), UpdateError> {
+        let ph = self.p * h.transpose();
+        let s = h * ph + r;
+        let s_inv = s.try_inverse().ok_or(UpdateError::SingularInnovation)?;
+        Ok((ph * s_inv, s))
+    }
+
+    /// νᵀ S⁻¹ ν.
+    pub fn nis<const M: usize>(nu: &SVector<f64, M>, s: &SMatrix<f64, M, M>) -> Result<f64, UpdateError> {
+        let s_inv = s.try_inverse().ok_or(UpdateError::SingularInnovation)?;
+        Ok((nu.transpose() * s_inv * nu)[0])
+    }
+
+    /// Joseph form P ← (I − K H) P (I − K H)ᵀ + K R Kᵀ, symmetrized; refused (P unchanged)
+    /// when the result is not positive definite.
+    pub fn joseph<const M: usize>(
+        &mut self,
+        k: &SMatrix<f64, N, M>,
+        h: &SMatrix<f64, M, N>,
+        r: &SMatrix<f64, M, M>,
+    ) -> Result<(), UpdateError> {
+        let i_kh = StateMatrix::identity() - k * h;
+        let mut p = i_kh * self.p * i_kh.transpose() + k * r * k.transpose();
+        p = (p + p.transpose()) * 0.5;
+        if !is_positive_definite(&p) {
+            return Err(UpdateError::NotPositiveDefinite);
+        }
+        self.p = p;
+        Ok(())
+    }
+
+    fn symmetrize(&mut self) {
+        self.p = (self.p + self.p.transpose()) * 0.5;
+    }
+
+    /// 1σ of every state.
+    pub fn sigmas(&self) -> StateVector {
+        StateVector::from_fn(|i, _| self.p[(i, i)].max(0.0).sqrt())
+    }
+
+    /// Whether P is symmetric positive definite (Cholesky succeeds).
+    pub fn is_positive_definite(&self) -> bool {
+        is_positive_definite(&self.p)
+    }
+
+    /// Largest 1σ of the spin-axis block, rad.
+    pub fn spin_axis_sigma(&self) -> f64 {
+        self.p[(H1, H1)].max(self.p[(H3, H3)]).max(0.0).sqrt()
+    }
+}
+
+fn is_positive_definite(p: &StateMatrix) -> bool {
+    p.iter().all(|v| v.is_finite()) && p.cholesky().is_some()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn chi2_thresholds_match_tables() {
+        assert!((chi2_threshold(1, 0.9999) - 15.1367).abs() < 1e-3);
+        assert!((chi2_threshold(2, 0.9999) - 18.4207).abs() < 1e-3);
+        assert!((chi2_threshold(1, 0.95) - 3.8415).abs() < 1e-3);
+    }
+
+    #[test]
+    fn accumulated_transition_equals_the_product_of_full_matrices() {
+        let mut f = SMatrix::<f64, 2, N>::zeros();
+        for c in 0..N {
+            f[(0, c)] = 1e-4 * (c as f64 + 1.0).sin();
+            f[(1, c)] = 2e-4 * (c as f64 * 0.7).cos();
+        }
+        let noise = ProcessNoise { spin_axis: 0.0, coefficients: 0.0, misalignment: 0.0, c_enh: 0.0 };
+        let mut cov = Covariance::from_sigmas(&[1.0; N], &noise);
+        let mut full = StateMatrix::identity();
+        let dt = 0.01;
+        for _ in 0..100 {
+            cov.accumulate(&f, dt);
+            let mut fm = StateMatrix::zeros();
+            fm.fixed_view_mut::<2, N>(0, 0).copy_from(&f);
+            let phij = StateMatrix::identity() + fm * dt + fm * fm * (dt * dt * 0.5);
+            full = phij * full;
+        }
+        assert!((cov.phi() - full).abs().max() < 1e-15);
+        let g = StateRow::from_fn(|_, c| (c as f64).cos());
+        let want = (g * full * full.transpose() * g.transpose())[0];
+        assert!((cov.output_variance(&g) - want).abs() < 1e-12 * want);
+        cov.propagate();
+        assert!(((g * cov.matrix() * g.transpose())[0] - want).abs() < 1e-12 * want);
+    }
+}
