@@ -129,6 +129,7 @@ impl Covariance {
         self.elapsed_s += dt;
     }
 
+    #[cfg(test)]
     fn phi(&self) -> StateMatrix {
         let mut phi = StateMatrix::identity();
         phi.fixed_view_mut::<2, 2>(0, 0).copy_from(&self.phi_a);
@@ -136,16 +137,39 @@ impl Covariance {
         phi
     }
 
+    /// The first two rows of Φ_k, [a, b].
+    fn phi_rows(&self) -> SMatrix<f64, 2, N> {
+        let mut r = SMatrix::<f64, 2, N>::zeros();
+        r.fixed_view_mut::<2, 2>(0, 0).copy_from(&self.phi_a);
+        r.fixed_view_mut::<2, NP>(0, 2).copy_from(&self.phi_b);
+        r
+    }
+
+    /// Φ M Φᵀ for Φ = identity but its first two rows `r`: only those rows and columns change.
+    fn congruence(r: &SMatrix<f64, 2, N>, m: &StateMatrix) -> StateMatrix {
+        let t = r * m; // rows 0..2 of Φ M
+        let corner = t * r.transpose();
+        let mut out = *m;
+        for i in 0..2 {
+            for j in 0..N {
+                out[(i, j)] = t[(i, j)];
+                out[(j, i)] = t[(i, j)];
+            }
+        }
+        out.fixed_view_mut::<2, 2>(0, 0).copy_from(&corner);
+        out
+    }
+
     /// P ← Φ P Φᵀ + Q_k, Q_k = ½ (Φ Q Φᵀ + Q) T (trapezoid); restarts the accumulation.
     pub fn propagate(&mut self) {
-        let phi = self.phi();
+        let r = self.phi_rows();
         let t = self.elapsed_s;
         let mut qd = StateMatrix::zeros();
         for i in 0..N {
             qd[(i, i)] = self.q[i];
         }
-        let qk = (phi * qd * phi.transpose() + qd) * (0.5 * t);
-        self.p = phi * self.p * phi.transpose() + qk;
+        let qk = (Self::congruence(&r, &qd) + qd) * (0.5 * t);
+        self.p = Self::congruence(&r, &self.p) + qk;
         self.symmetrize();
         self.phi_a = Matrix2::identity();
         self.phi_b = SMatrix::zeros();
@@ -186,16 +210,19 @@ impl Covariance {
         Ok((nu.transpose() * s_inv * nu)[0])
     }
 
-    /// Joseph form P ← (I − K H) P (I − K H)ᵀ + K R Kᵀ, symmetrized; refused (P unchanged)
-    /// when the result is not positive definite.
+    /// Joseph form P ← (I − K H) P (I − K H)ᵀ + K R Kᵀ, expanded as
+    /// P − K (H P) − (H P)ᵀ Kᵀ + K (H P Hᵀ + R) Kᵀ (O(N² M) for M ≤ 2 rows), symmetrized;
+    /// refused (P unchanged) when the result is not positive definite.
     pub fn joseph<const M: usize>(
         &mut self,
         k: &SMatrix<f64, N, M>,
         h: &SMatrix<f64, M, N>,
         r: &SMatrix<f64, M, M>,
     ) -> Result<(), UpdateError> {
-        let i_kh = StateMatrix::identity() - k * h;
-        let mut p = i_kh * self.p * i_kh.transpose() + k * r * k.transpose();
+        let hp = h * self.p;
+        let s = hp * h.transpose() + r;
+        let khp = k * hp;
+        let mut p = self.p - khp - khp.transpose() + k * s * k.transpose();
         p = (p + p.transpose()) * 0.5;
         if !is_positive_definite(&p) {
             return Err(UpdateError::NotPositiveDefinite);
@@ -261,7 +288,31 @@ mod tests {
         let g = StateRow::from_fn(|_, c| (c as f64).cos());
         let want = (g * full * full.transpose() * g.transpose())[0];
         assert!((cov.output_variance(&g) - want).abs() < 1e-12 * want);
+        let p0 = *cov.matrix();
         cov.propagate();
         assert!(((g * cov.matrix() * g.transpose())[0] - want).abs() < 1e-12 * want);
+        assert!((cov.matrix() - full * p0 * full.transpose()).abs().max() < 1e-12);
+    }
+
+    #[test]
+    fn expanded_joseph_equals_the_textbook_form() {
+        let noise = ProcessNoise { spin_axis: 0.0, coefficients: 0.0, misalignment: 0.0, c_enh: 0.0 };
+        let mut cov = Covariance::from_sigmas(&[0.5; N], &noise);
+        let mut p = *cov.matrix();
+        for i in 0..N {
+            for j in 0..N {
+                p[(i, j)] += 0.01 * ((i * j) as f64).cos() * if i == j { 1.0 } else { 0.1 };
+            }
+        }
+        p = (p + p.transpose()) * 0.5;
+        cov.set_matrix(p);
+        let h = SMatrix::<f64, 2, N>::from_fn(|r, c| ((r + 1) as f64 * c as f64 * 0.3).sin());
+        let r = SMatrix::<f64, 2, 2>::new(0.1, 0.01, 0.01, 0.2);
+        let (k, _) = cov.gain(&h, &r).unwrap();
+        let i_kh = StateMatrix::identity() - k * h;
+        let want = i_kh * p * i_kh.transpose() + k * r * k.transpose();
+        cov.joseph(&k, &h, &r).unwrap();
+        assert!((cov.matrix() - want).abs().max() < 1e-12);
+        assert!(cov.is_positive_definite());
     }
 }

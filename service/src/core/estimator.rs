@@ -243,6 +243,8 @@ pub struct Estimator<M: DriftModel = HarmonicDriftModel> {
     start_mode: StartMode,
     prior: Prior,
     tuning: FilterTuning,
+    /// χ² gates for 1 and 2 degrees of freedom at the tuning's probability.
+    gates: [f64; 2],
     est: Estimate,
     cov: Covariance,
     int: Dcm<QuasiInertial, Inertial>,
@@ -280,6 +282,10 @@ impl<M: DriftModel> Estimator<M> {
             start_mode,
             prior,
             tuning,
+            gates: [
+                chi2_threshold(1, tuning.gate_probability),
+                chi2_threshold(2, tuning.gate_probability),
+            ],
             est: Estimate {
                 h1: esg_model::gyro::H1_NOMINAL_INERTIAL,
                 coefficients: prior.coefficients,
@@ -314,6 +320,10 @@ impl<M: DriftModel> Estimator<M> {
     /// Sets the filter tuning (before the first sample).
     pub fn set_tuning(&mut self, tuning: FilterTuning) {
         self.tuning = tuning;
+        self.gates = [
+            chi2_threshold(1, tuning.gate_probability),
+            chi2_threshold(2, tuning.gate_probability),
+        ];
     }
 
     /// The tuning in force.
@@ -691,7 +701,7 @@ impl<M: DriftModel> Estimator<M> {
             dof: D as u32,
             iterations: 1,
         };
-        let threshold = chi2_threshold(D, self.tuning.gate_probability);
+        let threshold = self.gates[D.clamp(1, 2) - 1];
         if !nis.is_finite() || nis > threshold {
             return Err(UpdateError::Gated { nis, threshold });
         }
