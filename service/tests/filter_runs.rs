@@ -76,3 +76,27 @@ fn explore_correction() {
         }
     }
 }
+
+#[test]
+#[ignore]
+fn explore_raw_errors() {
+    let mut sc = common::load("paper-fig3-correction.toml");
+    sc.time.duration_h = 1.0;
+    sc.motion.heading_deg = 359.9;
+    sc.filter.initial_heading_error_arcmin = 0.0;
+    let mut est = common::estimator(&sc);
+    let (mut s2, mut n, mut mx, mut tmx) = (0.0, 0.0, 0.0_f64, 0.0);
+    let mut big = 0;
+    for (i, step) in common::simulator(&sc).enumerate() {
+        let out = common::feed(&mut est, &step).unwrap();
+        let e = wrap_pi(out.heading - step.truth.heading) / ARCMIN;
+        if i > 60_000 {
+            s2 += e * e;
+            n += 1.0;
+            if e.abs() > 4.0 { big += 1; }
+            if e.abs() > mx { mx = e.abs(); tmx = step.truth.t_s; }
+        }
+        if i % 30000 == 0 { println!("t {:.0} err {:+.2}′ σ {:.2}′ roll {:.2}°", step.truth.t_s, e, out.heading_sigma / ARCMIN, step.truth.roll.to_degrees()); }
+    }
+    println!("rms {:.3}′ max {:.3}′ at {:.1}s; >4′: {}", (s2 / n).sqrt(), mx, tmx, big);
+}
