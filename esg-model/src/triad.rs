@@ -2,9 +2,9 @@
 //! inertial axes, and the triad gives `C^h_c` and the heading. In correction mode the body
 //! image of the virtual gyro depends on the heading itself: the fixed point of §4.
 
-use crate::chain::{geographic_from_body, heading_of};
+use crate::chain::heading_of;
 use crate::earth::wrap_pi;
-use crate::frames::{Body, Dcm, Frame, Geographic, Inertial, Triad, Vec3};
+use crate::frames::{rx, ry, Body, Dcm, Frame, Geographic, Inertial, Triad, Vec3};
 use nalgebra::Matrix3;
 
 /// Heading is not available: the two axes are (nearly) parallel, or the site is too close to
@@ -74,6 +74,8 @@ pub struct TriadInputs {
     pub pitch: f64,
     /// IMU roll, rad.
     pub roll: f64,
+    /// `(Rx(θ) Ry(γ))^T`: body from the level frame, fixed for the epoch.
+    body_from_level: Matrix3<f64>,
 }
 
 /// The result of the correction-mode fixed point.
@@ -104,12 +106,17 @@ impl TriadInputs {
             h2_geographic: geographic_from_inertial * *h2_inertial,
             pitch,
             roll,
+            body_from_level: (rx(pitch) * ry(roll)).transpose(),
         })
     }
 
     /// `h2^c = C^c_i h2^i` (4) with `C^c_i` from `heading` and the IMU's pitch and roll.
     pub fn h2_body(&self, heading: f64) -> Vec3<Body> {
-        geographic_from_body(heading, self.pitch, self.roll).transpose() * self.h2_geographic
+        // C^c_h = (Rx(θ) Ry(γ))^T Rz(K): one sincos per heading.
+        let (s, c) = heading.sin_cos();
+        let h = &self.h2_geographic.v;
+        let level = nalgebra::Vector3::new(c * h.x - s * h.y, s * h.x + c * h.y, h.z);
+        Vec3::from_vector(self.body_from_level * level)
     }
 
     /// `C^h_c` of (10) with h2^c built from `heading_for_h2`.
