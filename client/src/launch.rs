@@ -1,0 +1,154 @@
+//! Starting the pair for `ssgc up` and `ssgc experiment`: `ssgc-service` first, then, once it
+//! subscribes to `ssgc/esg` (so that neither the lockstep nor the real-time stream starts
+//! before anyone listens), `ssgc-sim`.
+//!
+//! ```no_run
+//! use std::path::Path;
+//! # fn main() -> Result<(), ssgc_client::launch::LaunchError> {
+//! let node = ssgc_client::bus::client_node().unwrap();
+//! let mut service = ssgc_client::launch::start_service(&[], Some(Path::new("service.log")))?;
+//! ssgc_client::launch::wait_until_listening(&node, &mut service, ssgc_client::launch::READY_TIMEOUT)?;
+//! # Ok(())
+//! # }
+//! ```
+
+use std::ffi::OsString;
+use std::path::{Path, PathBuf};
+use std::process::ExitStatus;
+use std::time::{Duration, Instant};
+
+use bus_schema::{ports, EsgSample};
+use iceoryx2::prelude::*;
+
+use crate::children::{locate, Child, ChildError};
+use crate::signals;
+
+/// The simulator's executable.
+pub const SIM: &str = "ssgc-sim";
+/// The service's executable.
+pub const SERVICE: &str = "ssgc-service";
+/// How long the service may take to subscribe to `ssgc/esg`.
+pub const READY_TIMEOUT: Duration = Duration::from_secs(10);
+/// How long a child may take to exit after SIGINT before it is killed.
+pub const STOP_GRACE: Duration = Duration::from_secs(2);
+
+/// Why the pair could not be started.
+#[derive(Debug, thiserror::Error)]
+pub enum LaunchError {
+    /// An executable was not found or did not start.
+    #[error(transparent)]
+    Child(#[from] ChildError),
+    /// A child exited while it should be running.
+    #[error("{name} exited on its own ({status}){}", log_hint(log))]
+    Exited {
+        /// The child's name.
+        name: &'static str,
+        /// Its exit status.
+        status: ExitStatus,
+        /// Its log, if any.
+        log: Option<PathBuf>,
+    },
+    /// The service did not subscribe to `ssgc/esg` in time.
+    #[error(
+        "{SERVICE} did not subscribe to ssgc/esg within {timeout:?}{}",
+        log_hint(log)
+    )]
+    NotReady {
+        /// The timeout.
+        timeout: Duration,
+        /// The service's log, if any.
+        log: Option<PathBuf>,
+    },
+    /// SIGINT or SIGTERM arrived while starting.
+    #[error("interrupted by {signal}")]
+    Interrupted {
+        /// The signal's name.
+        signal: &'static str,
+    },
+}
+
+impl crate::exit::Failure for LaunchError {}
+
+/// `; log: PATH`, or nothing.
+pub fn log_hint(log: &Option<PathBuf>) -> String {
+    log.as_ref()
+        .map(|p| format!("; log: {}", p.display()))
+        .unwrap_or_default()
+}
+
+/// `Err(Exited)` if `child` has exited.
+pub fn check_running(child: &mut Child) -> Result<(), LaunchError> {
+    match child.try_exited()? {
+        Some(status) => Err(LaunchError::Exited {
+            name: child.name(),
+            status,
+            log: child.log().map(Path::to_path_buf),
+        }),
+        None => Ok(()),
+    }
+}
+
+/// `Err(Interrupted)` once SIGINT or SIGTERM has arrived.
+pub fn check_signal() -> Result<(), LaunchError> {
+    match signals::received_name() {
+        Some(signal) => Err(LaunchError::Interrupted { signal }),
+        None => Ok(()),
+    }
+}
+
+/// Starts `ssgc-service args…`.
+pub fn start_service(args: &[OsString], log: Option<&Path>) -> Result<Child, LaunchError> {
+    Ok(Child::spawn(SERVICE, &locate(SERVICE)?, args, log)?)
+}
+
+/// Starts `ssgc-sim args…`.
+pub fn start_sim(args: &[OsString], log: Option<&Path>) -> Result<Child, LaunchError> {
+    Ok(Child::spawn(SIM, &locate(SIM)?, args, log)?)
+}
+
+/// Waits until `ssgc/esg` has a subscriber (the service is ready for the simulator).
+pub fn wait_until_listening(
+    node: &Node<ipc::Service>,
+    service: &mut Child,
+    timeout: Duration,
+) -> Result<(), LaunchError> {
+    let start = Instant::now();
+    loop {
+        check_signal()?;
+        check_running(service)?;
+        if let Ok(esg) = ports::open_existing::<_, EsgSample>(node) {
+            if esg.dynamic_config().number_of_subscribers() > 0 {
+                tracing::debug!("{SERVICE} listens after {:?}", start.elapsed());
+                return Ok(());
+            }
+        }
+        if start.elapsed() > timeout {
+            return Err(LaunchError::NotReady {
+                timeout,
+                log: service.log().map(Path::to_path_buf),
+            });
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// Starts the service, waits until it listens, then starts the simulator. On any failure
+/// (Ctrl-C included) the service is stopped with SIGINT before the error returns.
+pub fn start_pair(
+    node: &Node<ipc::Service>,
+    service_args: &[OsString],
+    service_log: &Path,
+    sim_args: &[OsString],
+    sim_log: &Path,
+) -> Result<(Child, Child), LaunchError> {
+    let mut service = start_service(service_args, Some(service_log))?;
+    let sim = wait_until_listening(node, &mut service, READY_TIMEOUT)
+        .and_then(|()| start_sim(sim_args, Some(sim_log)));
+    match sim {
+        Ok(sim) => Ok((service, sim)),
+        Err(e) => {
+            crate::children::stop_all(&mut [&mut service], STOP_GRACE);
+            Err(e)
+        }
+    }
+}
