@@ -1,1 +1,370 @@
-fn main() {}
+//! `ssgc-sim`: runs a scenario and publishes `ssgc/aiding`, `ssgc/esg` and `ssgc/truth`
+//! (ARCHITECTURE.md). Paced in real time (`--speed 1`), N times faster (`--speed N`, absolute
+//! deadlines on CLOCK_MONOTONIC), or in lockstep with its consumers (`--speed max`:
+//! back-pressure, no sample ever lost).
+//!
+//! ```text
+//! ssgc-sim --scenario scenarios/paper-fig3-calibration.toml --speed max --truth-csv truth.csv
+//! ```
+//!
+//! Exit codes: 0 finished or stopped by SIGINT/SIGTERM; 1 runtime error (no subscriber at
+//! `--speed max`, a consumer that stopped reading, a bug); 2 usage or input error (options,
+//! scenario file, truth file path). Every error is one line on stderr.
+
+mod cli;
+mod pacing;
+mod publish;
+mod truth_file;
+
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use bus_schema::ports::OpenError;
+use iceoryx2::prelude::*;
+use sensors_sim::scenario::{Scenario, ScenarioError};
+use sensors_sim::simulator::{SimStep, Simulator};
+use tracing::{debug, info, warn};
+
+use crate::cli::{Cli, ParseOutcome, Speed};
+use crate::pacing::{Lateness, Pacer};
+use crate::publish::{aiding_sample, esg_sample, truth_sample, Bus, PublishError};
+use crate::truth_file::{TruthFile, TruthFileError};
+
+/// The node name on the bus.
+const NODE_NAME: &str = "ssgc-sim";
+/// How long `--speed max` waits for the consumers to subscribe.
+const SUBSCRIBER_WAIT: Duration = Duration::from_secs(30);
+/// Simulated time between two progress lines (debug).
+const PROGRESS_EVERY_S: u64 = 600;
+/// Steps between two checks that the lockstep consumers are still there.
+const CONSUMER_CHECK_STEPS: u64 = 1000;
+
+/// Set by SIGINT/SIGTERM: the run ends at the next step, a blocked send gives up at once.
+static STOP: AtomicBool = AtomicBool::new(false);
+
+/// Why a run failed.
+#[derive(Debug, thiserror::Error)]
+enum RunError {
+    /// The scenario file is missing or invalid.
+    #[error("{0}")]
+    Scenario(#[from] ScenarioError),
+    /// The truth file could not be created or written.
+    #[error("{0}")]
+    TruthFile(#[from] TruthFileError),
+    /// The node or a port could not be opened.
+    #[error("{0}")]
+    Open(#[from] OpenError),
+    /// The stop handler could not be installed.
+    #[error("cannot install the SIGINT/SIGTERM handler: {0}")]
+    Signal(std::io::Error),
+    /// `--speed max` found no consumer.
+    #[error("--speed max: nobody subscribed to {service} within {timeout:?} (start ssgc-service)")]
+    NoSubscriber {
+        /// The service name.
+        service: &'static str,
+        /// How long it waited.
+        timeout: Duration,
+    },
+    /// At `--speed max` every subscriber of a topic unsubscribed: nobody consumes the run.
+    #[error("--speed max: every subscriber left {service} at step {step}")]
+    ConsumerLeft {
+        /// The service name.
+        service: &'static str,
+        /// The working step.
+        step: u64,
+    },
+    /// A sample could not be published.
+    #[error("step {step}: {source}")]
+    Publish {
+        /// The working step.
+        step: u64,
+        /// The cause.
+        source: PublishError,
+    },
+}
+
+impl RunError {
+    fn exit_code(&self) -> u8 {
+        match self {
+            RunError::Scenario(_) | RunError::TruthFile(TruthFileError::Create { .. }) => 2,
+            _ => 1,
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = match Cli::from_args() {
+        Ok(cli) => cli,
+        Err(ParseOutcome::Print(text)) => {
+            print!("{text}");
+            return ExitCode::SUCCESS;
+        }
+        Err(ParseOutcome::Usage(line)) => {
+            eprintln!("ssgc-sim: {line}");
+            return ExitCode::from(2);
+        }
+    };
+    match start(&cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("ssgc-sim: {e}");
+            ExitCode::from(e.exit_code())
+        }
+    }
+}
+
+/// Loads the inputs, runs, and flushes the truth file whatever the outcome. Every port is
+/// dropped before this returns, so no shared memory is left behind.
+fn start(cli: &Cli) -> Result<(), RunError> {
+    let mut scenario = Scenario::load(&cli.scenario)?;
+    if let Some(seed) = cli.seed {
+        scenario.seed = seed;
+    }
+    init_tracing();
+    let mut truth_file = cli
+        .truth_csv
+        .as_deref()
+        .map(TruthFile::create)
+        .transpose()?;
+    let result = run(cli, &scenario, truth_file.as_mut());
+    let flushed = truth_file.as_mut().map_or(Ok(()), TruthFile::flush);
+    let summary = result?;
+    flushed?;
+    summary.log(cli.speed);
+    Ok(())
+}
+
+fn init_tracing() {
+    use std::io::IsTerminal;
+    use tracing_subscriber::EnvFilter;
+    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info"));
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_ansi(std::io::stderr().is_terminal())
+        .with_writer(std::io::stderr)
+        .init();
+}
+
+/// What a run did.
+struct Summary {
+    steps: u64,
+    aiding: u64,
+    truth: u64,
+    simulated_s: f64,
+    wall: Duration,
+    stopped: bool,
+    lateness: Lateness,
+}
+
+impl Summary {
+    fn log(&self, speed: Speed) {
+        let wall_s = self.wall.as_secs_f64();
+        let speed_up = if wall_s > 0.0 {
+            self.simulated_s / wall_s
+        } else {
+            f64::INFINITY
+        };
+        let end = if self.stopped { "stopped" } else { "done" };
+        let timing = match speed {
+            Speed::Factor(_) => format!(
+                ", lateness mean {:.1} µs max {:.1} µs, {} steps more than a period late",
+                self.lateness.mean_us(),
+                self.lateness.max_us(),
+                self.lateness.over_one_period()
+            ),
+            Speed::Max => String::new(),
+        };
+        info!(
+            "{end}: published {} steps ({} aiding, {} truth), {:.1} s simulated in {wall_s:.3} s, \
+             speed-up {speed_up:.1}{timing}",
+            self.steps, self.aiding, self.truth, self.simulated_s
+        );
+    }
+}
+
+fn run(
+    cli: &Cli,
+    scenario: &Scenario,
+    mut truth_file: Option<&mut TruthFile>,
+) -> Result<Summary, RunError> {
+    let mut bus = Bus::open(NODE_NAME, &STOP)?;
+    install_stop_handler(bus.node())?;
+    let period_ns = scenario.working_period_ns();
+    let steps = scenario
+        .working_steps()
+        .min(cli.max_steps.unwrap_or(u64::MAX));
+    info!(
+        scenario = %cli.scenario.display(),
+        working_rate_hz = scenario.time.working_rate_hz,
+        measurement_rate_hz = scenario.time.measurement_rate_hz,
+        speed = %cli.speed,
+        steps,
+        seed = scenario.seed,
+        "ssgc-sim starting"
+    );
+    let mut summary = Summary {
+        steps: 0,
+        aiding: 0,
+        truth: 0,
+        simulated_s: 0.0,
+        wall: Duration::ZERO,
+        stopped: false,
+        lateness: Lateness::default(),
+    };
+    if cli.speed == Speed::Max && !wait_for_consumers(&bus)? {
+        summary.stopped = true;
+        return Ok(summary);
+    }
+    let pacer = match cli.speed {
+        Speed::Factor(f) => Some(Pacer::new(period_ns, f)),
+        Speed::Max => None,
+    };
+    let progress_every = (PROGRESS_EVERY_S * 1_000_000_000 / period_ns).max(1);
+    let mut sim = Simulator::new(scenario);
+    let wall_start = Instant::now();
+    for k in 0..steps {
+        let Some(step) = sim.next_step() else { break };
+        let paced = pacer.map(|p| {
+            let deadline = p.deadline_ns(k);
+            p.sleep_until(deadline, &STOP);
+            (deadline, p.period_ns())
+        });
+        if STOP.load(Ordering::Relaxed) {
+            break;
+        }
+        match publish_step(&mut bus, &step, truth_file.as_deref_mut()) {
+            Ok(published_ns) => {
+                if let Some((deadline, period_ns)) = paced {
+                    summary.lateness.record(published_ns, deadline, period_ns);
+                }
+            }
+            Err(_) if STOP.load(Ordering::Relaxed) => break,
+            Err(StepError::Publish(source)) => return Err(RunError::Publish { step: k, source }),
+            Err(StepError::TruthFile(e)) => return Err(e.into()),
+        }
+        summary.simulated_s = step.truth.t_s + period_ns as f64 * 1e-9;
+        if cli.speed == Speed::Max && k % CONSUMER_CHECK_STEPS == 0 {
+            for (service, subscribers) in [
+                (bus.esg.name(), bus.esg.subscribers()),
+                (bus.aiding.name(), bus.aiding.subscribers()),
+            ] {
+                if subscribers == 0 {
+                    return Err(RunError::ConsumerLeft { service, step: k });
+                }
+            }
+        }
+        if k % progress_every == 0 && k > 0 {
+            debug!(
+                simulated_h = step.truth.t_s / 3600.0,
+                steps = k,
+                wall_s = wall_start.elapsed().as_secs_f64(),
+                "progress"
+            );
+        }
+    }
+    summary.wall = wall_start.elapsed();
+    summary.steps = bus.esg.published();
+    summary.aiding = bus.aiding.published();
+    summary.truth = bus.truth.published();
+    summary.stopped = STOP.load(Ordering::Relaxed);
+    if summary.stopped {
+        info!("stop requested (SIGINT/SIGTERM)");
+    }
+    Ok(summary)
+}
+
+/// `--speed max`: waits until ssgc/esg and ssgc/aiding have a subscriber, [`SUBSCRIBER_WAIT`]
+/// in all. False if a stop signal came first.
+fn wait_for_consumers(bus: &Bus) -> Result<bool, RunError> {
+    info!("waiting up to {SUBSCRIBER_WAIT:?} for subscribers on ssgc/esg and ssgc/aiding");
+    let start = Instant::now();
+    let ready = bus
+        .esg
+        .wait_for_subscriber(SUBSCRIBER_WAIT, &STOP)
+        .then_some(())
+        .ok_or(bus.esg.name());
+    let ready = ready.and_then(|()| {
+        let left = SUBSCRIBER_WAIT.saturating_sub(start.elapsed());
+        bus.aiding
+            .wait_for_subscriber(left, &STOP)
+            .then_some(())
+            .ok_or(bus.aiding.name())
+    });
+    match ready {
+        _ if STOP.load(Ordering::Relaxed) => Ok(false),
+        Ok(()) => Ok(true),
+        Err(service) => Err(RunError::NoSubscriber {
+            service,
+            timeout: SUBSCRIBER_WAIT,
+        }),
+    }
+}
+
+/// Why one step could not be published.
+enum StepError {
+    Publish(PublishError),
+    TruthFile(TruthFileError),
+}
+
+/// Publishes one step: the aiding first (so a consumer that drains aiding before each ESG
+/// sample sees it), then the ESG sample, then the truth and its CSV row. Returns the
+/// `publish_mono_ns` of the ESG sample.
+fn publish_step(
+    bus: &mut Bus,
+    step: &SimStep,
+    truth_file: Option<&mut TruthFile>,
+) -> Result<u64, StepError> {
+    if let Some(aiding) = &step.aiding {
+        bus.aiding
+            .publish(aiding_sample(aiding))
+            .map_err(StepError::Publish)?;
+    }
+    let published_ns = bus
+        .esg
+        .publish(esg_sample(&step.esg))
+        .map_err(StepError::Publish)?;
+    if step.is_measurement() {
+        bus.truth
+            .publish(truth_sample(&step.truth))
+            .map_err(StepError::Publish)?;
+        if let Some(file) = truth_file {
+            file.write(&step.truth).map_err(StepError::TruthFile)?;
+        }
+    }
+    Ok(published_ns)
+}
+
+extern "C" fn on_stop_signal(_signal: libc::c_int) {
+    STOP.store(true, Ordering::Relaxed);
+}
+
+/// Installs the SIGINT/SIGTERM handler that sets [`STOP`].
+///
+/// iceoryx2 registers its own handlers for these signals the first time its signal handler is
+/// used (creating shared memory, `Node::wait`, a WaitSet), once per process. `Node::wait` with
+/// a zero cycle makes that happen now, so that ours, installed after it, stays in place. The
+/// handler is one-shot (`SA_RESETHAND`): a second Ctrl-C kills a process that does not stop.
+fn install_stop_handler(node: &Node<ipc::Service>) -> Result<(), RunError> {
+    if node.wait(Duration::ZERO).is_err() {
+        STOP.store(true, Ordering::Relaxed);
+    }
+    for signal in [libc::SIGINT, libc::SIGTERM] {
+        // SAFETY: a zeroed sigaction is valid; the handler only stores to an atomic, which is
+        // async-signal-safe; sigemptyset and sigaction get valid pointers.
+        let rc = unsafe {
+            let mut action: libc::sigaction = core::mem::zeroed();
+            action.sa_sigaction = on_stop_signal as extern "C" fn(libc::c_int) as usize;
+            action.sa_flags = libc::SA_RESTART | libc::SA_RESETHAND;
+            libc::sigemptyset(&mut action.sa_mask);
+            libc::sigaction(signal, &action, core::ptr::null_mut())
+        };
+        if rc != 0 {
+            return Err(RunError::Signal(std::io::Error::last_os_error()));
+        }
+    }
+    if STOP.load(Ordering::Relaxed) {
+        warn!("a stop signal arrived during start-up");
+    }
+    Ok(())
+}

@@ -1,0 +1,315 @@
+//! The simulator's side of the bus: `ssgc/esg`, `ssgc/aiding` and `ssgc/truth` with their event
+//! services, and the mapping from the sensors' readings to the payloads.
+//!
+//! Every sample is numbered per topic from 0, stamped with `publish_mono_ns` right before it is
+//! sent, validated (a failure is a bug of the simulator), sent with
+//! [`lockstep::send_lossless`] (no sample lost, order kept, at any speed) and followed by a
+//! notification on the topic's event service, so that a consumer's WaitSet wakes.
+//!
+//! ```ignore
+//! let stop: &'static AtomicBool = ...;
+//! let mut bus = Bus::open("ssgc-sim", stop)?;
+//! bus.aiding.publish(aiding_sample(&reading))?; // before the ESG sample of the same step
+//! bus.esg.publish(esg_sample(&step.esg))?;
+//! ```
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use bus_schema::lockstep::{self, SendLosslessError};
+use bus_schema::ports::{self, OpenError, PubSubService};
+use bus_schema::{
+    monotonic_ns, qos, wrap_two_pi, AidingSample, EsgSample, Topic, TruthSample, ValidationError,
+};
+use esg_model::earth::wrap_pi;
+use iceoryx2::port::notifier::{Notifier, NotifierNotifyError};
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::{BackpressureAction, BackpressureInfo, SendError};
+use iceoryx2::prelude::*;
+
+use sensors_sim::sensors::{AidingReading, EsgReading, HeadingKind};
+use sensors_sim::truth::TruthEpoch;
+
+/// Why a sample could not be published.
+#[derive(Debug, thiserror::Error)]
+pub enum PublishError {
+    /// The payload failed its own validation: a bug of the simulator.
+    #[error("bug: {service} sample {seq} fails validation: {source}")]
+    Invalid {
+        /// The service name.
+        service: &'static str,
+        /// Its sequence number.
+        seq: u64,
+        /// The rule it breaks.
+        source: ValidationError,
+    },
+    /// A subscriber did not read for [`qos::LOCKSTEP_STALL_TIMEOUT`] (stuck, or dead and not
+    /// yet cleaned up), or the run was stopped while waiting for it.
+    #[error("{service}: a subscriber stopped reading (nothing taken for {timeout:?})")]
+    Stalled {
+        /// The service name.
+        service: &'static str,
+        /// The stall timeout.
+        timeout: Duration,
+    },
+    /// Sending failed otherwise.
+    #[error("{0}")]
+    Send(SendLosslessError),
+    /// The wake-up notification could not be sent.
+    #[error("cannot notify {service}: {source:?}")]
+    Notify {
+        /// The event service name.
+        service: &'static str,
+        /// The cause.
+        source: NotifierNotifyError,
+    },
+}
+
+/// A payload the simulator publishes: numbered, stamped and validated before sending.
+pub trait Outgoing: Topic {
+    /// Sets `seq` and `publish_mono_ns`.
+    fn stamp(&mut self, seq: u64, publish_mono_ns: u64);
+    /// The payload's `validate()`.
+    fn check(&self) -> Result<(), ValidationError>;
+}
+
+macro_rules! outgoing {
+    ($($t:ty),*) => {$(
+        impl Outgoing for $t {
+            fn stamp(&mut self, seq: u64, publish_mono_ns: u64) {
+                self.seq = seq;
+                self.publish_mono_ns = publish_mono_ns;
+            }
+            fn check(&self) -> Result<(), ValidationError> {
+                self.validate()
+            }
+        }
+    )*};
+}
+outgoing!(EsgSample, AidingSample, TruthSample);
+
+/// One topic: its service, publisher, the notifier of its event service and the next `seq`.
+pub struct Channel<T: Outgoing> {
+    publisher: Publisher<ipc::Service, T, ()>,
+    notifier: Notifier<ipc::Service>,
+    service: PubSubService<ipc::Service, T>,
+    next_seq: u64,
+}
+
+impl<T: Outgoing> Channel<T> {
+    fn open(node: &Node<ipc::Service>, stop: &'static AtomicBool) -> Result<Self, OpenError> {
+        let service = ports::open::<_, T>(node)?;
+        let publisher = lossless_publisher(&service, stop)?;
+        let notifier = ports::notifier(&ports::open_topic_event::<_, T>(node)?)?;
+        Ok(Self {
+            publisher,
+            notifier,
+            service,
+            next_seq: 0,
+        })
+    }
+
+    /// Numbers, stamps, validates, sends (lossless) and notifies; returns the stamp.
+    pub fn publish(&mut self, mut value: T) -> Result<u64, PublishError> {
+        let publish_mono_ns = monotonic_ns();
+        value.stamp(self.next_seq, publish_mono_ns);
+        value.check().map_err(|source| PublishError::Invalid {
+            service: T::QOS.service,
+            seq: self.next_seq,
+            source,
+        })?;
+        lockstep::send_lossless(
+            &self.publisher,
+            &self.service,
+            value,
+            qos::LOCKSTEP_STALL_TIMEOUT,
+        )
+        .map_err(|e| match e {
+            SendLosslessError::Send {
+                source: SendError::UnableToDeliver,
+                ..
+            } => PublishError::Stalled {
+                service: T::QOS.service,
+                timeout: qos::LOCKSTEP_STALL_TIMEOUT,
+            },
+            e => PublishError::Send(e),
+        })?;
+        self.notifier
+            .notify()
+            .map_err(|source| PublishError::Notify {
+                service: T::QOS.event,
+                source,
+            })?;
+        self.next_seq += 1;
+        Ok(publish_mono_ns)
+    }
+
+    /// Subscribers registered with the service now.
+    pub fn subscribers(&self) -> usize {
+        self.service.dynamic_config().number_of_subscribers()
+    }
+
+    /// The service name.
+    pub fn name(&self) -> &'static str {
+        T::QOS.service
+    }
+
+    /// Samples published so far.
+    pub fn published(&self) -> u64 {
+        self.next_seq
+    }
+
+    /// Waits until the topic has a subscriber; false on timeout or stop.
+    pub fn wait_for_subscriber(&self, timeout: Duration, stop: &AtomicBool) -> bool {
+        let start = std::time::Instant::now();
+        while !stop.load(Ordering::Relaxed) && start.elapsed() < timeout {
+            if lockstep::wait_for_subscribers(&self.service, 1, Duration::from_millis(100)) {
+                return true;
+            }
+        }
+        false
+    }
+}
+
+/// [`ports::publisher`] with one addition: a stop request (SIGINT/SIGTERM) ends the wait for a
+/// full subscriber at once, so that the simulator stops within a second even while the
+/// consumer, stopped by the same Ctrl-C, no longer reads.
+fn lossless_publisher<T: Topic>(
+    service: &PubSubService<ipc::Service, T>,
+    stop: &'static AtomicBool,
+) -> Result<Publisher<ipc::Service, T, ()>, OpenError> {
+    service
+        .publisher_builder()
+        .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
+        .set_backpressure_handler(move |info: &BackpressureInfo| {
+            if info.elapsed_time < qos::LOCKSTEP_STALL_TIMEOUT && !stop.load(Ordering::Relaxed) {
+                BackpressureAction::Retry
+            } else {
+                BackpressureAction::DiscardDataAndFail
+            }
+        })
+        .create()
+        .map_err(|source| OpenError::Publisher {
+            service: service.name().to_string(),
+            source,
+        })
+}
+
+/// The simulator's node and its three topics (ports are dropped before the node).
+pub struct Bus {
+    /// `ssgc/esg`.
+    pub esg: Channel<EsgSample>,
+    /// `ssgc/aiding`.
+    pub aiding: Channel<AidingSample>,
+    /// `ssgc/truth`.
+    pub truth: Channel<TruthSample>,
+    node: Node<ipc::Service>,
+}
+
+impl Bus {
+    /// Creates the node `name` and opens the three topics. `stop` aborts blocked sends.
+    pub fn open(name: &str, stop: &'static AtomicBool) -> Result<Bus, OpenError> {
+        let node = ports::node(name)?;
+        Ok(Bus {
+            esg: Channel::open(&node, stop)?,
+            aiding: Channel::open(&node, stop)?,
+            truth: Channel::open(&node, stop)?,
+            node,
+        })
+    }
+
+    /// The node (for iceoryx2's signal handling).
+    pub fn node(&self) -> &Node<ipc::Service> {
+        &self.node
+    }
+}
+
+/// The ESG sample of a reading (`seq` and `publish_mono_ns` are set when it is published).
+pub fn esg_sample(r: &EsgReading) -> EsgSample {
+    EsgSample {
+        t_ns: r.t_ns,
+        h1_pickoff: r.h1_pickoff.to_array(),
+        case_angle_rad: wrap_two_pi(r.case_angle),
+        mount_azimuth_rad: wrap_two_pi(r.mount_azimuth),
+        mount_tilt_rad: r.mount_tilt,
+        roll_rad: wrap_pi(r.roll),
+        pitch_rad: r.pitch,
+        specific_force_mps2: r.specific_force.to_array(),
+        ..EsgSample::default()
+    }
+}
+
+/// The aiding sample of a reading: the position is always valid; the heading is a reference
+/// or a coarse one per [`HeadingKind`], or absent.
+pub fn aiding_sample(r: &AidingReading) -> AidingSample {
+    let heading_flag = match r.heading_kind {
+        HeadingKind::Reference => AidingSample::REF_HEADING_VALID,
+        HeadingKind::Coarse => AidingSample::COARSE_HEADING_VALID,
+        HeadingKind::Unavailable => 0,
+    };
+    AidingSample {
+        t_ns: r.t_ns,
+        lat_rad: r.lat,
+        lon_rad: wrap_pi(r.lon),
+        height_m: r.height,
+        position_sigma_m: r.position_sigma_m,
+        ref_heading_rad: wrap_two_pi(r.heading),
+        ref_heading_sigma_rad: r.heading_sigma,
+        flags: AidingSample::POSITION_VALID | heading_flag,
+        ..AidingSample::default()
+    }
+}
+
+/// The truth sample of an epoch.
+pub fn truth_sample(e: &TruthEpoch) -> TruthSample {
+    TruthSample {
+        t_ns: e.t_ns,
+        heading_rad: wrap_two_pi(e.heading),
+        pitch_rad: e.pitch,
+        roll_rad: wrap_pi(e.roll),
+        lat_rad: e.lat,
+        lon_rad: wrap_pi(e.lon),
+        h1_inertial: e.h1_inertial.to_array(),
+        coefficients_deg_h: e.coefficients_deg_h,
+        misalignment_rad: e.misalignment_rad,
+        c_enh_deg_h: e.c_enh_deg_h,
+        ..TruthSample::default()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use sensors_sim::scenario::{FilterMode, Scenario};
+    use sensors_sim::simulator::Simulator;
+
+    const SCENARIO: &str = include_str!("../tests/data/short.toml");
+
+    #[test]
+    fn every_payload_of_a_run_validates() {
+        let mut scenario = Scenario::from_toml_str(SCENARIO).unwrap();
+        for mode in [FilterMode::Calibration, FilterMode::Correction] {
+            scenario.filter.mode = mode;
+            let (mut esg, mut aiding) = (0, 0);
+            for step in Simulator::new(&scenario).take(500) {
+                esg_sample(&step.esg).validate().unwrap();
+                truth_sample(&step.truth).validate().unwrap();
+                if let Some(a) = step.aiding {
+                    let sample = aiding_sample(&a);
+                    sample.validate().unwrap();
+                    assert!(sample.has(AidingSample::POSITION_VALID));
+                    let kind = if mode == FilterMode::Calibration {
+                        AidingSample::REF_HEADING_VALID
+                    } else {
+                        AidingSample::COARSE_HEADING_VALID
+                    };
+                    assert!(sample.has(kind), "{mode:?}");
+                    assert_eq!(sample.t_ns, step.esg.t_ns);
+                    aiding += 1;
+                }
+                esg += 1;
+            }
+            assert_eq!((esg, aiding), (500, 5));
+        }
+    }
+}
