@@ -69,6 +69,13 @@ pub enum Command {
         /// Simulation speed: max (lockstep, the default) or N times real time.
         #[arg(long, default_value = "max", value_parser = parse_speed)]
         speed: String,
+        /// Run the simulator library and the estimation core in this process (no bus): the
+        /// same files, faster; for long multi-seed experiments.
+        #[arg(long)]
+        in_process: bool,
+        /// Overrides the scenario's seed.
+        #[arg(long)]
+        seed: Option<u64>,
     },
     /// Redo summary.json and the figures from an experiment's truth.csv and estimate.csv.
     Analyze {

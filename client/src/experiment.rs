@@ -36,6 +36,8 @@ use crate::launch::{self, LaunchError};
 use crate::plots::{self, PlotError};
 use crate::service_inputs::{write_service_inputs, ServiceInputsError};
 use crate::signals::{self, SignalError};
+use crate::inprocess::InProcessError;
+use ssgc_service::files::{Calibration, CalibrationError, ConfigError, ServiceConfig};
 
 /// Longest wait, after the simulator's exit, for the service to process the last samples.
 pub const DRAIN_TIMEOUT: Duration = Duration::from_secs(60);
@@ -85,20 +87,54 @@ pub enum ExperimentError {
     /// A figure could not be drawn.
     #[error(transparent)]
     Plot(#[from] PlotError),
+    /// The in-process run failed.
+    #[error(transparent)]
+    InProcess(#[from] InProcessError),
+    /// The service config written for the run could not be read back.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// The calibration written for the run could not be read back.
+    #[error(transparent)]
+    Calibration(#[from] CalibrationError),
 }
 
 impl crate::exit::Failure for ExperimentError {}
 
 /// Runs `ssgc experiment`; returns the exit code.
-pub fn run(scenario_path: &Path, out: &Path, speed: &str) -> Result<u8, ExperimentError> {
+pub fn run(
+    scenario_path: &Path,
+    out: &Path,
+    speed: &str,
+    in_process: bool,
+    seed: Option<u64>,
+) -> Result<u8, ExperimentError> {
     signals::install()?;
-    let scenario = Scenario::load(scenario_path)?;
+    let mut scenario = Scenario::load(scenario_path)?;
+    if let Some(seed) = seed {
+        scenario.seed = seed;
+    }
     let output = |path: &Path| {
         let path = path.to_path_buf();
         move |source| ExperimentError::Output { path, source }
     };
     std::fs::create_dir_all(out).map_err(output(out))?;
     let inputs = write_service_inputs(&scenario, &scenario_path.display().to_string(), out)?;
+    if in_process {
+        // The files the service would read, read back: the same settings as over the bus.
+        let config = ServiceConfig::load(&inputs.config)?;
+        let calibration = Calibration::load(&inputs.calibration)?;
+        let facts = crate::inprocess::run(&scenario, &config, &calibration, out, true)?;
+        analyze(
+            scenario_path,
+            &scenario,
+            out,
+            Some(RunFacts {
+                processed: facts.processed,
+                wall: facts.wall,
+            }),
+        )?;
+        return Ok(exit::OK);
+    }
     let (truth_csv, estimate_csv) = (out.join("truth.csv"), out.join("estimate.csv"));
     let node = client_node().map_err(BusError::from)?;
 

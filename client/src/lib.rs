@@ -26,6 +26,7 @@ pub mod exit;
 pub mod experiment;
 pub mod format;
 pub mod heading;
+pub mod inprocess;
 pub mod launch;
 pub mod plots;
 pub mod service_inputs;

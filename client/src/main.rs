@@ -72,7 +72,9 @@ fn main() -> ExitCode {
             scenario,
             out,
             speed,
-        } => finish(experiment::run(&scenario, &out, &speed)),
+            in_process,
+            seed,
+        } => finish(experiment::run(&scenario, &out, &speed, in_process, seed)),
         Command::Analyze { scenario, out } => {
             finish(experiment::run_analysis_only(&scenario, &out))
         }

@@ -14,7 +14,7 @@
 mod cli;
 mod pacing;
 mod publish;
-mod truth_file;
+
 
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -28,8 +28,9 @@ use tracing::{debug, info, warn};
 
 use crate::cli::{Cli, ParseOutcome, Speed};
 use crate::pacing::{Lateness, Pacer};
-use crate::publish::{aiding_sample, esg_sample, truth_sample, Bus, PublishError};
-use crate::truth_file::{TruthFile, TruthFileError};
+use crate::publish::{Bus, PublishError};
+use sensors_sim::payloads::{aiding_sample, esg_sample, truth_sample};
+use sensors_sim::truth_file::{TruthFile, TruthFileError};
 
 /// The node name on the bus.
 const NODE_NAME: &str = "ssgc-sim";

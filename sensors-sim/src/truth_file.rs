@@ -12,8 +12,8 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
-use sensors_sim::truth::TruthEpoch;
-use sensors_sim::truth_csv::{truth_csv_record, TRUTH_CSV_COLUMNS};
+use crate::truth::TruthEpoch;
+use crate::truth_csv::{truth_csv_record, TRUTH_CSV_COLUMNS};
 
 /// Name of the extra column.
 pub const T_NS_COLUMN: &str = "t_ns";

@@ -1,0 +1,146 @@
+//! An experiment in one process: the simulator library feeds the estimation core directly
+//! through the same payload mappings, validation, conversions, timed mode switch and CSV
+//! writers as the two processes over the bus, so it writes the same `truth.csv` and
+//! `estimate.csv` (a multi-process test checks this row by row). Used for long multi-seed
+//! experiments, where the bus only costs time.
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use esg_model::drift_model::HarmonicDriftModel;
+use indicatif::{ProgressBar, ProgressStyle};
+use sensors_sim::payloads::{aiding_sample, esg_sample};
+use sensors_sim::scenario::Scenario;
+use sensors_sim::simulator::Simulator;
+use sensors_sim::truth_file::{TruthFile, TruthFileError};
+use ssgc_service::core::estimator::{Estimator, StepError};
+use ssgc_service::files::{Calibration, CalibrationError, ServiceConfig};
+use ssgc_service::shell::convert::{aiding_input, esg_input};
+use ssgc_service::shell::estimate_csv::{EstimateCsv, EstimateCsvError, EstimateRow};
+use ssgc_service::shell::modes::ModeTracker as Modes;
+use ssgc_service::shell::startup::{calibration_from_snapshot, core_start_mode, filter_tuning, prior_from_calibration};
+
+/// Why an in-process run failed.
+#[derive(Debug, thiserror::Error)]
+pub enum InProcessError {
+    /// The truth CSV could not be written.
+    #[error(transparent)]
+    Truth(#[from] TruthFileError),
+    /// The estimate CSV could not be written.
+    #[error(transparent)]
+    Estimate(#[from] EstimateCsvError),
+    /// The final calibration could not be saved.
+    #[error(transparent)]
+    Calibration(#[from] CalibrationError),
+    /// A sample failed validation: the simulator and the schema disagree (a bug).
+    #[error("sample of step {step} failed validation: {message}")]
+    Invalid {
+        /// Step index.
+        step: u64,
+        /// The validation error.
+        message: String,
+    },
+}
+
+/// What an in-process run measured.
+#[derive(Debug, Clone, Copy)]
+pub struct InProcessFacts {
+    /// Working steps processed.
+    pub processed: u64,
+    /// Wall time.
+    pub wall: Duration,
+}
+
+/// Runs `scenario` with the service settings `config` and a-priori `calibration`; writes
+/// `truth.csv`, `estimate.csv` and the final `calibration.toml` into `out`.
+pub fn run(
+    scenario: &Scenario,
+    config: &ServiceConfig,
+    calibration: &Calibration,
+    out: &Path,
+    progress: bool,
+) -> Result<InProcessFacts, InProcessError> {
+    let started = Instant::now();
+    let mut est = Estimator::with_model(
+        HarmonicDriftModel,
+        prior_from_calibration(calibration),
+        core_start_mode(config.filter.start_mode),
+    );
+    est.set_tuning(filter_tuning(config));
+    est.set_measurement_period_ns(config.measurement_period_ns());
+    let mut modes = Modes::new(config.filter.switch_to_correction_at_s);
+    let mut truth = TruthFile::create(&out.join("truth.csv"))?;
+    let mut estimate = EstimateCsv::create(&out.join("estimate.csv"), 0)?;
+    let sim = Simulator::new(scenario);
+    let total = sim.working_steps();
+    let bar = progress.then(|| {
+        let bar = ProgressBar::new(total);
+        bar.set_style(
+            ProgressStyle::with_template("{bar:40} {percent:>3}% simulated {msg} eta {eta}")
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        bar
+    });
+    let mut first_t_ns = None;
+    let mut processed = 0u64;
+    let mut last_t_ns = 0;
+    for (i, step) in sim.enumerate() {
+        let i = i as u64;
+        let invalid = |e: bus_schema::ValidationError| InProcessError::Invalid {
+            step: i,
+            message: e.to_string(),
+        };
+        let mut aiding_due = false;
+        if let Some(a) = &step.aiding {
+            let sample = aiding_sample(a);
+            sample.validate().map_err(invalid)?;
+            est.aiding(&aiding_input(&sample));
+            aiding_due = true;
+            truth.write(&step.truth)?;
+        }
+        let sample = esg_sample(&step.esg);
+        sample.validate().map_err(invalid)?;
+        let first = *first_t_ns.get_or_insert(sample.t_ns);
+        let elapsed_ns = sample.t_ns.saturating_sub(first);
+        modes.timed_switch(&mut est, elapsed_ns);
+        let result = est.step(&esg_input(&sample));
+        processed += 1;
+        last_t_ns = sample.t_ns;
+        let t_s = elapsed_ns as f64 * 1e-9;
+        modes.observe(est.mode(), t_s);
+        if aiding_due && !matches!(result, Err(StepError::TimeNotIncreasing { .. })) {
+            let snapshot = est.snapshot();
+            let out = result.as_ref().ok();
+            estimate.write(&EstimateRow {
+                t_s,
+                t_ns: sample.t_ns,
+                mode: est.mode().code(),
+                heading: out.map_or(f64::NAN, |o| o.heading),
+                heading_sigma: out.map_or(f64::NAN, |o| o.heading_sigma),
+                snapshot: &snapshot,
+            })?;
+        }
+        if let Some(bar) = &bar {
+            if i % 36_000 == 0 {
+                bar.set_position(i);
+                bar.set_message(format!("{:.1} h", i as f64 * scenario.working_period_ns() as f64 * 1e-9 / 3600.0));
+            }
+        }
+    }
+    if let Some(bar) = bar {
+        bar.finish_and_clear();
+    }
+    truth.flush()?;
+    estimate.flush()?;
+    let final_calibration = calibration_from_snapshot(&est.snapshot(), last_t_ns, "ssgc experiment --in-process");
+    final_calibration.save(out.join("calibration.toml"))?;
+    Ok(InProcessFacts {
+        processed,
+        wall: started.elapsed(),
+    })
+}
+
+/// The files an in-process run reads, as the bus experiment writes them.
+pub fn inputs(out: &Path) -> (PathBuf, PathBuf) {
+    (out.join(crate::service_inputs::SERVICE_CONFIG), out.join(crate::service_inputs::CALIBRATION_IN))
+}
