@@ -1,3 +1,4 @@
 //! placeholder
 pub mod core;
 pub mod files;
+pub mod shell;

@@ -1,1 +1,39 @@
-fn main() {}
+//! `ssgc-service`: see [`ssgc_service::shell`]. Turns every error into one line on stderr and
+//! an exit code (2: bad option or file, 1: failure while running, 0: stopped by a signal).
+
+use std::process::ExitCode;
+
+use ssgc_service::shell::cli::{Cli, CliError};
+use ssgc_service::shell::run;
+
+fn main() -> ExitCode {
+    let cli = match Cli::from_env() {
+        Ok(cli) => cli,
+        Err(CliError::Print(text)) => {
+            print!("{text}");
+            return ExitCode::SUCCESS;
+        }
+        Err(e) => {
+            eprintln!("ssgc-service: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    init_tracing();
+    match run::run(&cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("ssgc-service: {e}");
+            ExitCode::from(e.exit_code())
+        }
+    }
+}
+
+/// `tracing` to stderr, filtered by `RUST_LOG` (default `info`).
+fn init_tracing() {
+    use tracing_subscriber::EnvFilter;
+    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info"));
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .init();
+}

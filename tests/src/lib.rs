@@ -1,1 +1,4 @@
 //! Helpers for the multi-process tests.
+
+pub mod client_helpers;
+pub mod processes;

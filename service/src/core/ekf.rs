@@ -180,7 +180,8 @@ impl Covariance {
     pub fn output_variance(&self, g: &StateRow) -> f64 {
         let gh = g.fixed_view::<1, 2>(0, 0).into_owned();
         let mut gp = *g;
-        gp.fixed_view_mut::<1, 2>(0, 0).copy_from(&(gh * self.phi_a));
+        gp.fixed_view_mut::<1, 2>(0, 0)
+            .copy_from(&(gh * self.phi_a));
         let gb = gh * self.phi_b;
         for j in 0..NP {
             gp[2 + j] += gb[j];
@@ -205,7 +206,10 @@ impl Covariance {
     }
 
     /// νᵀ S⁻¹ ν.
-    pub fn nis<const M: usize>(nu: &SVector<f64, M>, s: &SMatrix<f64, M, M>) -> Result<f64, UpdateError> {
+    pub fn nis<const M: usize>(
+        nu: &SVector<f64, M>,
+        s: &SMatrix<f64, M, M>,
+    ) -> Result<f64, UpdateError> {
         let s_inv = s.try_inverse().ok_or(UpdateError::SingularInnovation)?;
         Ok((nu.transpose() * s_inv * nu)[0])
     }
@@ -273,7 +277,12 @@ mod tests {
             f[(0, c)] = 1e-4 * (c as f64 + 1.0).sin();
             f[(1, c)] = 2e-4 * (c as f64 * 0.7).cos();
         }
-        let noise = ProcessNoise { spin_axis: 0.0, coefficients: 0.0, misalignment: 0.0, c_enh: 0.0 };
+        let noise = ProcessNoise {
+            spin_axis: 0.0,
+            coefficients: 0.0,
+            misalignment: 0.0,
+            c_enh: 0.0,
+        };
         let mut cov = Covariance::from_sigmas(&[1.0; N], &noise);
         let mut full = StateMatrix::identity();
         let dt = 0.01;
@@ -296,7 +305,12 @@ mod tests {
 
     #[test]
     fn expanded_joseph_equals_the_textbook_form() {
-        let noise = ProcessNoise { spin_axis: 0.0, coefficients: 0.0, misalignment: 0.0, c_enh: 0.0 };
+        let noise = ProcessNoise {
+            spin_axis: 0.0,
+            coefficients: 0.0,
+            misalignment: 0.0,
+            c_enh: 0.0,
+        };
         let mut cov = Covariance::from_sigmas(&[0.5; N], &noise);
         let mut p = *cov.matrix();
         for i in 0..N {

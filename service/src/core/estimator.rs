@@ -13,8 +13,8 @@ use super::inputs::{AidingInput, EsgInput, HeadingAid, Position};
 use super::model::{
     calibration_jacobian, calibration_measurement, calibration_noise_jacobian, drift_jacobian,
     dynamics_rows, heading_gradient, heading_sensitivity, mapped_drift, position_sigmas_rad,
-    quasi_inertial_frame, vertical_jacobian, vertical_measurement, vertical_noise_jacobian,
-    Epoch, Estimate, HeadingSensitivity, NoiseSigmas,
+    quasi_inertial_frame, vertical_jacobian, vertical_measurement, vertical_noise_jacobian, Epoch,
+    Estimate, HeadingSensitivity, NoiseSigmas,
 };
 use super::state::{StateRow, StateVector, C_ENH, DELTA, H1, H3, K0, N};
 use esg_model::chain::geographic_from_body;
@@ -410,9 +410,15 @@ impl<M: DriftModel> Estimator<M> {
         );
         if self.mode != Mode::Init {
             let sig = self.cov.sigmas();
-            cs.iter_mut().enumerate().for_each(|(j, v)| *v = sig[K0 + j]);
-            ds.iter_mut().enumerate().for_each(|(j, v)| *v = sig[DELTA + j]);
-            es.iter_mut().enumerate().for_each(|(j, v)| *v = sig[C_ENH + j]);
+            cs.iter_mut()
+                .enumerate()
+                .for_each(|(j, v)| *v = sig[K0 + j]);
+            ds.iter_mut()
+                .enumerate()
+                .for_each(|(j, v)| *v = sig[DELTA + j]);
+            es.iter_mut()
+                .enumerate()
+                .for_each(|(j, v)| *v = sig[C_ENH + j]);
         }
         EstimateSnapshot {
             mode: self.mode,
@@ -523,7 +529,10 @@ impl<M: DriftModel> Estimator<M> {
             if !self.try_initialise(&epoch, &position)? {
                 return Err(StepError::Initialising);
             }
-            mode_change = Some(ModeChange { from, to: self.mode });
+            mode_change = Some(ModeChange {
+                from,
+                to: self.mode,
+            });
         } else {
             if self.pending_reset {
                 self.pending_reset = false;
@@ -537,7 +546,10 @@ impl<M: DriftModel> Estimator<M> {
             // A switch never happens in the step of a reset (§5.1): it waits one step.
             if let (Some(m), false) = (self.pending_mode, reset_now) {
                 self.pending_mode = None;
-                mode_change = Some(ModeChange { from: self.mode, to: m });
+                mode_change = Some(ModeChange {
+                    from: self.mode,
+                    to: m,
+                });
                 self.mode = m;
             }
         }
@@ -597,12 +609,20 @@ impl<M: DriftModel> Estimator<M> {
     /// σ_K² = ∂K/∂x P ∂K/∂xᵀ plus the attitude source: pickoff and roll/pitch noise through the
     /// heading (and the fixed point in correction), the reference heading in calibration.
     fn heading_sigma(&self, s: &HeadingSensitivity, grad: &StateRow, own: bool) -> f64 {
-        let gain = if own { 1.0 / (1.0 - s.by_h2_heading) } else { 1.0 };
+        let gain = if own {
+            1.0 / (1.0 - s.by_h2_heading)
+        } else {
+            1.0
+        };
         let sp = self.tuning.pickoff_sigma * gain;
         let sr = self.tuning.roll_pitch_sigma * gain;
         let mut v = self.cov.output_variance(grad);
         v += s.by_pickoff.iter().map(|g| (g * sp).powi(2)).sum::<f64>();
-        v += s.by_roll_pitch.iter().map(|g| (g * sr).powi(2)).sum::<f64>();
+        v += s
+            .by_roll_pitch
+            .iter()
+            .map(|g| (g * sr).powi(2))
+            .sum::<f64>();
         if !own {
             if let Some(r) = self.reference {
                 v += (s.by_h2_heading * r.sigma).powi(2);
@@ -769,7 +789,8 @@ impl<M: DriftModel> Estimator<M> {
     }
 
     fn reset_covariance(&mut self, position: &Position) {
-        let heading_sigma = (self.cov.spin_axis_sigma() / position.lat.cos().max(1e-3)).max(10.0 * ARCMIN);
+        let heading_sigma =
+            (self.cov.spin_axis_sigma() / position.lat.cos().max(1e-3)).max(10.0 * ARCMIN);
         self.cov = Covariance::from_sigmas(
             &self.initial_sigmas(heading_sigma, position.lat),
             &self.tuning.process,

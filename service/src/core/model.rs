@@ -56,7 +56,9 @@ impl Estimate {
 }
 
 /// The frozen triad `C^int_i = (C^i_q)^T` at ĥ1 (§1, `int`).
-pub fn quasi_inertial_frame(h1: &Vec3<Inertial>) -> Result<Dcm<QuasiInertial, Inertial>, TriadError> {
+pub fn quasi_inertial_frame(
+    h1: &Vec3<Inertial>,
+) -> Result<Dcm<QuasiInertial, Inertial>, TriadError> {
     Ok(Dcm::from_matrix(triad(h1, &H2_INERTIAL)?.m.transpose()))
 }
 
@@ -168,7 +170,12 @@ pub fn heading(
 }
 
 /// The mapped drift ω^i (9) with the estimated model, at mapping heading `k`.
-pub fn mapped_drift<M: DriftModel>(model: &M, est: &Estimate, epoch: &Epoch, k: f64) -> Vec3<Inertial> {
+pub fn mapped_drift<M: DriftModel>(
+    model: &M,
+    est: &Estimate,
+    epoch: &Epoch,
+    k: f64,
+) -> Vec3<Inertial> {
     let c_i_h = epoch.inertial_from_geographic();
     let c_i_kp = c_i_h * geographic_from_body(k, epoch.pitch, epoch.roll) * epoch.body_from_case;
     let h = epoch.spin_axis_case(&est.misalignment);
@@ -203,7 +210,10 @@ pub fn vertical_measurement(est: &Estimate, epoch: &Epoch) -> f64 {
 }
 
 /// `d ĥ1 / d x_{h1,h3}`: the int axes 1 and 3 projected perpendicular to ĥ1 (renormalization).
-fn spin_axis_directions(h1: &Vec3<Inertial>, int: &Dcm<QuasiInertial, Inertial>) -> (Vector3<f64>, Vector3<f64>) {
+fn spin_axis_directions(
+    h1: &Vec3<Inertial>,
+    int: &Dcm<QuasiInertial, Inertial>,
+) -> (Vector3<f64>, Vector3<f64>) {
     let q = int.m.transpose();
     let p = Matrix3::identity() - h1.v * h1.v.transpose();
     (p * q.column(0), p * q.column(2))
@@ -215,7 +225,12 @@ fn spin_axis_case_by_misalignment(h: &Vec3<Case>, misalignment: &[f64; 3]) -> Ma
 }
 
 /// The rotation θ of a triad (6) in its own frame for changes `da`, `db` of its two vectors.
-fn triad_rotation(a: &Vector3<f64>, b: &Vector3<f64>, da: &Vector3<f64>, db: &Vector3<f64>) -> Vector3<f64> {
+fn triad_rotation(
+    a: &Vector3<f64>,
+    b: &Vector3<f64>,
+    da: &Vector3<f64>,
+    db: &Vector3<f64>,
+) -> Vector3<f64> {
     let c = a.cross(b);
     let sin_b = c.norm();
     let cos_b = a.dot(b);
@@ -281,8 +296,8 @@ pub fn heading_sensitivity(
     let by_roll = by_body_b(-Vector3::y().cross(&b_c));
     let by_pitch = by_body_b(-(ryi * Vector3::x().cross(&(rxi * rzk * h2_h))));
     // Pickoff noise: h^kn → R(φ) h^kn, so h1^c changes by −C^c_kn [h^kn×] φ.
-    let c_c_kn = epoch.body_from_case.m
-        * rotation_from_vector(&Vector3::from_row_slice(&est.misalignment));
+    let c_c_kn =
+        epoch.body_from_case.m * rotation_from_vector(&Vector3::from_row_slice(&est.misalignment));
     let dh_dphi = -c_c_kn * skew(&epoch.h1_pickoff.v);
     let by_pickoff = [0, 1, 2].map(|j| by_body_a(dh_dphi.column(j).into_owned()));
     Ok(HeadingSensitivity {
@@ -378,7 +393,8 @@ pub fn calibration_jacobian(
     k_ref: f64,
     int: &Dcm<QuasiInertial, Inertial>,
 ) -> SMatrix<f64, 2, N> {
-    let c_i_c = epoch.inertial_from_geographic() * geographic_from_body(k_ref, epoch.pitch, epoch.roll);
+    let c_i_c =
+        epoch.inertial_from_geographic() * geographic_from_body(k_ref, epoch.pitch, epoch.roll);
     let h2_c = c_i_c.transpose().m * H2_INERTIAL.v;
     let h = epoch.spin_axis_case(&est.misalignment);
     let dh_dd = spin_axis_case_by_misalignment(&h, &est.misalignment);
@@ -389,7 +405,9 @@ pub fn calibration_jacobian(
     m[(1, H1)] = (int.m * v1)[0];
     m[(1, H3)] = (int.m * v3)[0];
     let r1 = -(h2_c.transpose() * epoch.body_from_case.m * dh_dd);
-    let r2 = -(int.m * c_i_c.m * epoch.body_from_case.m * dh_dd).row(0).into_owned();
+    let r2 = -(int.m * c_i_c.m * epoch.body_from_case.m * dh_dd)
+        .row(0)
+        .into_owned();
     for j in 0..3 {
         m[(0, DELTA + j)] = r1[j];
         m[(1, DELTA + j)] = r2[j];
@@ -398,7 +416,11 @@ pub fn calibration_jacobian(
 }
 
 /// H of z_v (1 × 20).
-pub fn vertical_jacobian(est: &Estimate, epoch: &Epoch, int: &Dcm<QuasiInertial, Inertial>) -> StateRow {
+pub fn vertical_jacobian(
+    est: &Estimate,
+    epoch: &Epoch,
+    int: &Dcm<QuasiInertial, Inertial>,
+) -> StateRow {
     let up_i = epoch.inertial_from_geographic().m.column(2).into_owned();
     let h = epoch.spin_axis_case(&est.misalignment);
     let dh_dd = spin_axis_case_by_misalignment(&h, &est.misalignment);
@@ -415,7 +437,14 @@ pub fn vertical_jacobian(est: &Estimate, epoch: &Epoch, int: &Dcm<QuasiInertial,
 
 /// Noise sources of the measurements, in the column order of the G matrices.
 pub const NOISE_SOURCES: [&str; 8] = [
-    "pickoff_x", "pickoff_y", "pickoff_z", "roll", "pitch", "lat", "lon", "ref_heading",
+    "pickoff_x",
+    "pickoff_y",
+    "pickoff_z",
+    "roll",
+    "pitch",
+    "lat",
+    "lon",
+    "ref_heading",
 ];
 
 /// 1σ of the noise sources, in `NOISE_SOURCES` order (rad).
@@ -424,11 +453,18 @@ pub type NoiseSigmas = [f64; 8];
 /// σ of latitude and longitude (rad) for a horizontal position σ in metres.
 pub fn position_sigmas_rad(lat: f64, height: f64, sigma_m: f64) -> (f64, f64) {
     let (m, n) = radii_of_curvature(lat);
-    (sigma_m / (m + height), sigma_m / ((n + height) * lat.cos().max(1e-6)))
+    (
+        sigma_m / (m + height),
+        sigma_m / ((n + height) * lat.cos().max(1e-6)),
+    )
 }
 
 /// ∂C^i_h/∂lat and ∂C^i_h/∂lon applied to a vector in geographic axes.
-fn geographic_derivatives(c_i_h: &Dcm<Inertial, Geographic>, lat: f64, v_h: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+fn geographic_derivatives(
+    c_i_h: &Dcm<Inertial, Geographic>,
+    lat: f64,
+    v_h: &Vector3<f64>,
+) -> (Vector3<f64>, Vector3<f64>) {
     let (e, n, u) = (c_i_h.m.column(0), c_i_h.m.column(1), c_i_h.m.column(2));
     let (s, c) = lat.sin_cos();
     let d_lat = -u * v_h.y + n * v_h.z;
@@ -450,8 +486,8 @@ pub fn calibration_noise_jacobian(
     let h2_h = c_i_h.transpose().m * H2_INERTIAL.v;
     let (ryi, rxi, rzk) = (ry(-epoch.roll), rx(-epoch.pitch), rz(k_ref));
     let h2_c = ryi * rxi * rzk * h2_h;
-    let c_c_kn = epoch.body_from_case.m
-        * rotation_from_vector(&Vector3::from_row_slice(&est.misalignment));
+    let c_c_kn =
+        epoch.body_from_case.m * rotation_from_vector(&Vector3::from_row_slice(&est.misalignment));
     let dh1c_dphi = -c_c_kn * skew(&epoch.h1_pickoff.v);
     let row0 = int.m.row(0).into_owned();
     let mut g = SMatrix::<f64, 2, 8>::zeros();
@@ -493,8 +529,8 @@ pub fn vertical_noise_jacobian(est: &Estimate, epoch: &Epoch) -> SMatrix<f64, 1,
     let c_i_h = epoch.inertial_from_geographic();
     let h1_c = (epoch.body_from_case * epoch.spin_axis_case(&est.misalignment)).v;
     let u_c = epoch.up_body().v;
-    let c_c_kn = epoch.body_from_case.m
-        * rotation_from_vector(&Vector3::from_row_slice(&est.misalignment));
+    let c_c_kn =
+        epoch.body_from_case.m * rotation_from_vector(&Vector3::from_row_slice(&est.misalignment));
     let dh1c_dphi = -c_c_kn * skew(&epoch.h1_pickoff.v);
     let mut g = SMatrix::<f64, 1, 8>::zeros();
     let gp = -(u_c.transpose() * dh1c_dphi);

@@ -1,0 +1,148 @@
+//! A whole run: files, bus, the loop of `runtime.wait_strategy`, clean shutdown.
+//!
+//! Start-up reads every file before it logs anything, so that a bad file or option gives one
+//! line on stderr. The loop ends on SIGINT/SIGTERM within a second (the WaitSet returns at
+//! once; the busy loop looks every millisecond; the hybrid sleep is interrupted); then the
+//! estimate CSV is flushed and the ports are dropped before the node, leaving no stale shared
+//! memory. Exit codes: 0 after a signal, 2 for bad options or files, 1 for a failure of the
+//! bus or of the estimate file while running.
+
+use core::time::Duration;
+
+use bus_schema::{monotonic_ns, OpenError};
+use iceoryx2::node::NodeWaitFailure;
+use iceoryx2::prelude::*;
+use iceoryx2::waitset::{WaitSetAttachmentError, WaitSetCreateError, WaitSetRunError};
+
+use crate::files::WaitStrategy;
+use crate::shell::bus::{Bus, BusError};
+use crate::shell::cli::Cli;
+use crate::shell::estimate_csv::{EstimateCsv, EstimateCsvError};
+use crate::shell::processor::Processor;
+use crate::shell::startup::{Startup, StartupError};
+use crate::shell::{wait_busy, wait_event, wait_hybrid};
+
+/// The node name (*contract*).
+pub const NODE_NAME: &str = "ssgc-service";
+
+/// The loop ended because SIGINT or SIGTERM was received.
+///
+/// iceoryx2 captures more signals than these two (SIGCONT, SIGTSTP, SIGUSR1, …); any of them
+/// interrupts a wait (`Interrupt`), which is therefore not a stop by itself: only a pending
+/// SIGINT/SIGTERM (`TerminationRequest`, read from its handler) is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Stop;
+
+/// Why the working loop failed.
+#[derive(Debug, thiserror::Error)]
+pub enum LoopError {
+    /// A port failed.
+    #[error(transparent)]
+    Bus(#[from] BusError),
+    /// A listener could not be opened.
+    #[error(transparent)]
+    Open(#[from] OpenError),
+    /// The WaitSet could not be created.
+    #[error("cannot create the WaitSet: {0}")]
+    WaitSetCreate(WaitSetCreateError),
+    /// A listener or the interval could not be attached.
+    #[error("cannot attach to the WaitSet: {0}")]
+    WaitSetAttach(WaitSetAttachmentError),
+    /// Waiting failed.
+    #[error("the WaitSet failed: {0}")]
+    WaitSetRun(WaitSetRunError),
+}
+
+/// Why a run failed.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// A bad config, calibration file or option.
+    #[error(transparent)]
+    Startup(#[from] StartupError),
+    /// The estimate file could not be created.
+    #[error(transparent)]
+    CreateCsv(EstimateCsvError),
+    /// The bus could not be opened (e.g. a peer with another schema version).
+    #[error(transparent)]
+    Open(#[from] OpenError),
+    /// The working loop failed.
+    #[error(transparent)]
+    Loop(#[from] LoopError),
+    /// Writing the estimate file failed during the run (the service went on without it).
+    #[error(transparent)]
+    WriteCsv(EstimateCsvError),
+}
+
+impl RunError {
+    /// The process exit code: 2 for what the user gave, 1 for what failed while running.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            RunError::Startup(_) | RunError::CreateCsv(_) => 2,
+            RunError::Open(_) | RunError::Loop(_) | RunError::WriteCsv(_) => 1,
+        }
+    }
+}
+
+/// Runs the service until SIGINT/SIGTERM.
+pub fn run(cli: &Cli) -> Result<(), RunError> {
+    let startup = Startup::load(cli)?;
+    let csv = cli
+        .estimate_csv
+        .as_deref()
+        .map(|path| EstimateCsv::create(path, monotonic_ns()))
+        .transpose()
+        .map_err(RunError::CreateCsv)?;
+    let bus = Bus::open(NODE_NAME)?;
+    // Installs iceoryx2's SIGINT/SIGTERM capture now, whatever the strategy.
+    let _ = signal_poll(bus.node());
+
+    let config = &startup.config;
+    tracing::info!(
+        "ssgc-service: {} Hz working, {} Hz measurement, start mode {:?}, wait strategy {:?}, \
+         ESG deadline {} ms, calibration file {}, waiting for ssgc/esg",
+        config.rates.working_rate_hz,
+        config.rates.measurement_rate_hz,
+        config.filter.start_mode,
+        config.runtime.wait_strategy,
+        config.esg_deadline_ns() as f64 * 1e-6,
+        startup.calibration_out.display(),
+    );
+    let mut processor = Processor::new(
+        startup.config.clone(),
+        startup.prior,
+        startup.start_mode(),
+        startup.calibration_out.clone(),
+        csv,
+    );
+    let result = match startup.config.runtime.wait_strategy {
+        WaitStrategy::Event => wait_event::run(&bus, &mut processor),
+        WaitStrategy::Busy => wait_busy::run(&bus, &mut processor),
+        WaitStrategy::Hybrid => wait_hybrid::run(&bus, &mut processor),
+    };
+    if result.is_ok() {
+        tracing::info!("SIGINT/SIGTERM received");
+    }
+    let finished = processor.finish();
+    drop(bus);
+    result?;
+    finished.map_err(RunError::WriteCsv)
+}
+
+/// Polls iceoryx2's signal handler (`Node::wait` with a zero cycle): `Some` if SIGINT or
+/// SIGTERM is pending. The flag is cleared when read.
+pub fn signal_poll(node: &Node<ipc::Service>) -> Option<Stop> {
+    sleep(node, 0)
+}
+
+/// Sleeps `ns`, cut short by a signal; `Some` if it was SIGINT or SIGTERM.
+pub fn sleep(node: &Node<ipc::Service>, ns: u64) -> Option<Stop> {
+    match node.wait(Duration::from_nanos(ns)) {
+        Ok(()) => None,
+        Err(NodeWaitFailure::TerminationRequest) => Some(Stop),
+        // Some signal cut the sleep short: `wait` reads the handler's flag first.
+        Err(NodeWaitFailure::Interrupt) => match node.wait(Duration::ZERO) {
+            Err(NodeWaitFailure::TerminationRequest) => Some(Stop),
+            _ => None,
+        },
+    }
+}

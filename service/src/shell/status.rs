@@ -1,0 +1,115 @@
+//! The service's counters and the `StatusSample` built from them, the cycle statistics and
+//! the estimator's snapshot.
+//!
+//! Before the first ESG sample the status says *waiting*: `t_ns` = 0, `esg_processed` = 0,
+//! mode INIT with reason `startup`, heading NaN.
+//!
+//! ```
+//! use bus_schema::RejectReason;
+//! use ssgc_service::shell::status::Counters;
+//!
+//! let mut counters = Counters::default();
+//! assert_eq!(counters.reject(RejectReason::NonFinite), 1);
+//! assert_eq!(counters.rejected[RejectReason::NonFinite.index()], 1);
+//! ```
+
+use bus_schema::{RejectReason, StatusSample};
+
+use crate::core::estimator::EstimateSnapshot;
+use crate::shell::cycle_stats::CycleStats;
+
+/// Event counters of a run.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Counters {
+    /// ESG samples accepted and stepped (solved or not).
+    pub esg_processed: u64,
+    /// Aiding messages accepted.
+    pub aiding_processed: u64,
+    /// ESG samples missed (sequence gaps).
+    pub esg_missed: u64,
+    /// Aiding messages missed (sequence gaps).
+    pub aiding_missed: u64,
+    /// Rejected inputs by [`RejectReason::index`].
+    pub rejected: [u64; RejectReason::COUNT],
+    /// Steps that took longer than the step budget.
+    pub deadline_misses: u64,
+    /// Accepted samples without a triad (degenerate geometry, polar latitude); not in the
+    /// status sample, logged.
+    pub no_triad: u64,
+}
+
+impl Counters {
+    /// Counts a rejection; returns the new count for that reason.
+    pub fn reject(&mut self, reason: RejectReason) -> u64 {
+        let n = &mut self.rejected[reason.index()];
+        *n += 1;
+        *n
+    }
+}
+
+/// Everything a status sample reports besides its own `seq` and `publish_mono_ns`.
+#[derive(Debug, Clone, Copy)]
+pub struct StatusInputs<'a> {
+    /// The last processed ESG sample's time, UTC ns (0: waiting for the first one).
+    pub t_ns: u64,
+    /// Mode code.
+    pub mode: u32,
+    /// Mode-reason code.
+    pub mode_reason: u32,
+    /// Seconds since the service started.
+    pub uptime_s: f64,
+    /// The counters.
+    pub counters: &'a Counters,
+    /// ESG outages so far.
+    pub esg_stale_events: u64,
+    /// Aiding outages so far.
+    pub aiding_stale_events: u64,
+    /// Cycle times of every step.
+    pub steps: &'a CycleStats,
+    /// Cycle times of the steps that applied an aiding message.
+    pub updates: &'a CycleStats,
+    /// The estimate.
+    pub snapshot: &'a EstimateSnapshot,
+    /// The last heading, rad (NaN if none).
+    pub heading: f64,
+    /// Its σ, rad.
+    pub heading_sigma: f64,
+}
+
+/// The status sample of `i` (`seq` and `publish_mono_ns` are set when it is sent).
+pub fn status_sample(i: &StatusInputs<'_>) -> StatusSample {
+    let c = i.counters;
+    let s = i.snapshot;
+    StatusSample {
+        t_ns: i.t_ns,
+        mode: i.mode,
+        mode_reason: i.mode_reason,
+        uptime_s: i.uptime_s,
+        esg_processed: c.esg_processed,
+        aiding_processed: c.aiding_processed,
+        esg_missed: c.esg_missed,
+        aiding_missed: c.aiding_missed,
+        rejected: c.rejected,
+        esg_stale_events: i.esg_stale_events,
+        aiding_stale_events: i.aiding_stale_events,
+        deadline_misses: c.deadline_misses,
+        gated_innovations: s.gated,
+        step_p50_ns: i.steps.quantile_ns(0.5),
+        step_p99_ns: i.steps.quantile_ns(0.99),
+        step_max_ns: i.steps.max_ns(),
+        update_p50_ns: i.updates.quantile_ns(0.5),
+        update_p99_ns: i.updates.quantile_ns(0.99),
+        update_max_ns: i.updates.max_ns(),
+        coefficients_deg_h: s.coefficients,
+        coefficients_sigma_deg_h: s.coefficient_sigmas,
+        misalignment_rad: s.misalignment,
+        misalignment_sigma_rad: s.misalignment_sigmas,
+        c_enh_deg_h: s.c_enh,
+        c_enh_sigma_deg_h: s.c_enh_sigmas,
+        heading_rad: i.heading,
+        heading_sigma_rad: i.heading_sigma,
+        innovation_z: s.innovations,
+        nis: s.nis,
+        ..StatusSample::default()
+    }
+}
