@@ -1,0 +1,180 @@
+//! The command line of `ssgc-bench` (clap): `latency`, `throughput`, and the hidden relay
+//! subcommands that the latency baselines start as their second process.
+
+use std::fmt;
+use std::path::PathBuf;
+use std::str::FromStr;
+
+use clap::{Args, Parser, Subcommand};
+
+/// Benchmarks of the SSGC pipeline against bare iceoryx2 and Unix-socket baselines.
+#[derive(Debug, Parser)]
+#[command(name = "ssgc-bench", version, about)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// End-to-end latency `esg publish → attitude receive` through ssgc-service (each wait
+    /// strategy) and the baselines, per publication pattern.
+    Latency(LatencyArgs),
+    /// Simulated hours per wall second: lockstep over the bus and in-process.
+    Throughput(ThroughputArgs),
+    /// The end-to-end latency of a running pipeline, seen by an event-driven client of
+    /// ssgc/attitude (used by run-load.sh).
+    Listen {
+        /// How long to listen.
+        #[arg(long, default_value_t = 600.0)]
+        seconds: f64,
+        /// Write the figures as JSON.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
+    /// (internal) The second process of the bare-iceoryx2 baselines.
+    #[command(hide = true, name = "relay-iox2")]
+    RelayIox2 {
+        /// Busy-poll the subscriber instead of waiting on the event.
+        #[arg(long)]
+        busy: bool,
+    },
+    /// (internal) The second process of the Unix-domain-socket baseline.
+    #[command(hide = true, name = "relay-uds")]
+    RelayUds {
+        /// The socket to connect to.
+        #[arg(long)]
+        socket: PathBuf,
+    },
+}
+
+#[derive(Debug, Args)]
+pub struct LatencyArgs {
+    /// Measured samples per pattern and pipeline (after the warm-up).
+    #[arg(long, default_value_t = 20_000)]
+    pub samples: u64,
+    /// Samples sent before measuring (connection set-up, INIT of the filter).
+    #[arg(long, default_value_t = 300)]
+    pub warmup: u64,
+    /// Publication patterns: rates in Hz, or `max` (the next sample right after the reply).
+    #[arg(long, value_delimiter = ',', default_value = "100,1000,max")]
+    pub patterns: Vec<Pattern>,
+    /// Wait strategies of ssgc-service to measure.
+    #[arg(long, value_delimiter = ',', default_value = "event,hybrid,busy")]
+    pub strategies: Vec<Strategy>,
+    /// Measure the baselines (floor, bare event, Unix socket) too.
+    #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
+    pub baselines: bool,
+    /// The scenario the samples come from (a correction-mode start from a coarse heading).
+    #[arg(long, default_value = "scenarios/paper-fig3-correction.toml")]
+    pub scenario: PathBuf,
+    /// Write every figure as JSON.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Measurements per pipeline while a compiler or stress test disturbs it (1: no retry).
+    #[arg(long, default_value_t = 3)]
+    pub attempts: u32,
+    /// Longest wait for a quiet machine before each pipeline, s (0: do not wait).
+    #[arg(long, default_value_t = 1800)]
+    pub quiet_wait_s: u64,
+}
+
+#[derive(Debug, Args)]
+pub struct ThroughputArgs {
+    /// The scenario (the paper's 50 h calibration by default).
+    #[arg(long, default_value = "scenarios/paper-fig3-calibration.toml")]
+    pub scenario: PathBuf,
+    /// Wait strategies for the lockstep runs over the bus (`ssgc experiment`).
+    #[arg(long, value_delimiter = ',', default_value = "event")]
+    pub strategies: Vec<Strategy>,
+    /// Skip the lockstep runs over the bus.
+    #[arg(long)]
+    pub no_lockstep: bool,
+    /// Simulated hours of the in-process runs (default: the scenario's duration).
+    #[arg(long)]
+    pub hours: Option<f64>,
+    /// Write every figure as JSON.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+}
+
+/// How the bench publishes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Pattern {
+    /// Periodic at this rate, on absolute deadlines.
+    Hz(u32),
+    /// Closed loop: the next sample as soon as the reply to the previous one arrived.
+    Max,
+}
+
+impl Pattern {
+    /// The period, ns (`None` for [`Pattern::Max`]).
+    pub fn period_ns(self) -> Option<u64> {
+        match self {
+            Pattern::Hz(hz) => Some(1_000_000_000 / u64::from(hz)),
+            Pattern::Max => None,
+        }
+    }
+
+    /// The working rate the samples and the service are configured for.
+    pub fn working_rate_hz(self) -> f64 {
+        match self {
+            Pattern::Hz(hz) => f64::from(hz),
+            Pattern::Max => 100.0,
+        }
+    }
+}
+
+impl fmt::Display for Pattern {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Pattern::Hz(hz) if hz % 1000 == 0 => write!(f, "{} kHz", hz / 1000),
+            Pattern::Hz(hz) => write!(f, "{hz} Hz"),
+            Pattern::Max => f.write_str("max"),
+        }
+    }
+}
+
+impl FromStr for Pattern {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        if s == "max" {
+            return Ok(Pattern::Max);
+        }
+        match s.parse::<u32>() {
+            // Whole-ns periods only, like the service config.
+            Ok(hz) if hz > 0 && 1_000_000_000 % hz == 0 && hz <= 10_000 => Ok(Pattern::Hz(hz)),
+            _ => Err(format!(
+                "`{s}` is not a pattern (a rate in Hz dividing 1e9, ≤ 10000, or `max`)"
+            )),
+        }
+    }
+}
+
+/// A wait strategy of ssgc-service (`runtime.wait_strategy`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Strategy {
+    Event,
+    Hybrid,
+    Busy,
+}
+
+impl Strategy {
+    pub fn name(self) -> &'static str {
+        match self {
+            Strategy::Event => "event",
+            Strategy::Hybrid => "hybrid",
+            Strategy::Busy => "busy",
+        }
+    }
+}
+
+impl FromStr for Strategy {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        <Strategy as clap::ValueEnum>::from_str(s, false)
+            .map_err(|_| format!("`{s}` is not a wait strategy (event, hybrid, busy)"))
+    }
+}
