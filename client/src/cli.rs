@@ -47,7 +47,7 @@ pub enum Command {
     },
     /// Make the service write its current estimates to its calibration file.
     SaveCalibration,
-    /// Restart the service's filter from INIT with the a-priori values.
+    /// Reset the service's filter covariance to its a-priori values (estimates and mode kept).
     Reset,
     /// Start ssgc-sim and ssgc-service and show the live heading until Ctrl-C.
     Up {

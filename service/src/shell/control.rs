@@ -81,7 +81,7 @@ impl Processor {
         ControlResponse::accept(&format!("switching to {name} at the next sample"))
     }
 
-    fn save_calibration(&mut self) -> ControlResponse {
+    pub(super) fn save_calibration(&mut self) -> ControlResponse {
         if self.est.mode() == Mode::Init {
             return ControlResponse::reject(
                 ControlReason::NotAllowedInMode,

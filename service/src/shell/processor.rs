@@ -21,7 +21,7 @@ use bus_schema::{
 use iceoryx2::identifiers::UniquePublisherId;
 use iceoryx2::port::update_connections::UpdateConnections;
 
-use crate::core::estimator::{Estimator, Prior, StartMode, StepError, StepOutput};
+use crate::core::estimator::{Estimator, Mode, ModeChange, Prior, StartMode, StepError, StepOutput};
 use crate::files::ServiceConfig;
 use crate::shell::aiding_queue::AidingQueue;
 use crate::shell::attitude::{self, Held};
@@ -275,6 +275,19 @@ impl Processor {
         self.modes.timed_switch(&mut self.est, elapsed_ns);
         let (result, applied) = self.timed_step(s);
         self.modes.observe(self.est.mode(), t_s);
+        if let Ok(StepOutput {
+            mode_change:
+                Some(ModeChange {
+                    from: Mode::Calibration,
+                    to: Mode::Correction,
+                }),
+            ..
+        }) = result
+        {
+            // §5.1: the calibration is written at the switch, to be the next start's a-priori.
+            let response = self.save_calibration();
+            tracing::info!("at the switch to correction: {}", response.message());
+        }
         if let Ok(StepOutput { reset: true, .. }) = result {
             tracing::info!("filter covariance reset to its a-priori values at t = {t_s:.2} s");
         }
