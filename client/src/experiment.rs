@@ -32,11 +32,11 @@ use crate::children::{stop_all, Child, Stopped};
 use crate::columns::{Table, TableError};
 use crate::control;
 use crate::exit;
+use crate::inprocess::InProcessError;
 use crate::launch::{self, LaunchError};
 use crate::plots::{self, PlotError};
 use crate::service_inputs::{write_service_inputs, ServiceInputsError};
 use crate::signals::{self, SignalError};
-use crate::inprocess::InProcessError;
 use ssgc_service::files::{Calibration, CalibrationError, ConfigError, ServiceConfig};
 
 /// Longest wait, after the simulator's exit, for the service to process the last samples.

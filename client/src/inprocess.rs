@@ -18,7 +18,9 @@ use ssgc_service::files::{Calibration, CalibrationError, ServiceConfig};
 use ssgc_service::shell::convert::{aiding_input, esg_input};
 use ssgc_service::shell::estimate_csv::{EstimateCsv, EstimateCsvError, EstimateRow};
 use ssgc_service::shell::modes::ModeTracker as Modes;
-use ssgc_service::shell::startup::{calibration_from_snapshot, core_start_mode, filter_tuning, prior_from_calibration};
+use ssgc_service::shell::startup::{
+    calibration_from_snapshot, core_start_mode, filter_tuning, prior_from_calibration,
+};
 
 /// Why an in-process run failed.
 #[derive(Debug, thiserror::Error)]
@@ -121,9 +123,12 @@ pub fn run(
             })?;
         }
         if let Some(bar) = &bar {
-            if i % 36_000 == 0 {
+            if i.is_multiple_of(36_000) {
                 bar.set_position(i);
-                bar.set_message(format!("{:.1} h", i as f64 * scenario.working_period_ns() as f64 * 1e-9 / 3600.0));
+                bar.set_message(format!(
+                    "{:.1} h",
+                    i as f64 * scenario.working_period_ns() as f64 * 1e-9 / 3600.0
+                ));
             }
         }
     }
@@ -132,7 +137,8 @@ pub fn run(
     }
     truth.flush()?;
     estimate.flush()?;
-    let final_calibration = calibration_from_snapshot(&est.snapshot(), last_t_ns, "ssgc experiment --in-process");
+    let final_calibration =
+        calibration_from_snapshot(&est.snapshot(), last_t_ns, "ssgc experiment --in-process");
     final_calibration.save(out.join("calibration.toml"))?;
     Ok(InProcessFacts {
         processed,
@@ -142,5 +148,8 @@ pub fn run(
 
 /// The files an in-process run reads, as the bus experiment writes them.
 pub fn inputs(out: &Path) -> (PathBuf, PathBuf) {
-    (out.join(crate::service_inputs::SERVICE_CONFIG), out.join(crate::service_inputs::CALIBRATION_IN))
+    (
+        out.join(crate::service_inputs::SERVICE_CONFIG),
+        out.join(crate::service_inputs::CALIBRATION_IN),
+    )
 }

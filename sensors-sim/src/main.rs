@@ -15,7 +15,6 @@ mod cli;
 mod pacing;
 mod publish;
 
-
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};

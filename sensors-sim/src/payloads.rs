@@ -60,4 +60,3 @@ pub fn truth_sample(e: &TruthEpoch) -> TruthSample {
         ..TruthSample::default()
     }
 }
-

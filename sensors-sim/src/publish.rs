@@ -18,14 +18,11 @@ use std::time::Duration;
 
 use bus_schema::lockstep::{self, SendLosslessError};
 use bus_schema::ports::{self, OpenError, PubSubService};
-use bus_schema::{
-    monotonic_ns, qos, AidingSample, EsgSample, Topic, TruthSample, ValidationError,
-};
+use bus_schema::{monotonic_ns, qos, AidingSample, EsgSample, Topic, TruthSample, ValidationError};
 use iceoryx2::port::notifier::{Notifier, NotifierNotifyError};
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::{BackpressureAction, BackpressureInfo, SendError};
 use iceoryx2::prelude::*;
-
 
 /// Why a sample could not be published.
 #[derive(Debug, thiserror::Error)]

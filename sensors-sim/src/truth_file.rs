@@ -104,8 +104,8 @@ impl TruthFile {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use sensors_sim::scenario::Scenario;
-    use sensors_sim::truth::TruthModel;
+    use crate::scenario::Scenario;
+    use crate::truth::TruthModel;
 
     #[test]
     fn rows_carry_the_contract_columns_and_t_ns_exactly() {

@@ -25,7 +25,10 @@ fn covariance_stays_symmetric_positive_definite_over_24_h() {
             let cov = est.covariance();
             let p = cov.matrix();
             assert_eq!(*p, p.transpose(), "P not symmetric at step {i}");
-            assert!(cov.is_positive_definite(), "P not positive definite at step {i}");
+            assert!(
+                cov.is_positive_definite(),
+                "P not positive definite at step {i}"
+            );
             checked += 1;
         }
     }
@@ -46,7 +49,11 @@ fn correction_run(heading_deg: f64, turns: Vec<Turn>, hours: f64) -> (f64, usize
     let mut last: Option<f64> = None;
     for (i, step) in common::simulator(&sc).enumerate() {
         let out = common::feed(&mut est, &step).unwrap();
-        assert!((0.0..std::f64::consts::TAU).contains(&out.heading), "heading {} out of [0, 2π)", out.heading);
+        assert!(
+            (0.0..std::f64::consts::TAU).contains(&out.heading),
+            "heading {} out of [0, 2π)",
+            out.heading
+        );
         if let Some(l) = last {
             if (out.heading - l).abs() > std::f64::consts::PI {
                 crossings += 1;
@@ -55,7 +62,12 @@ fn correction_run(heading_deg: f64, turns: Vec<Turn>, hours: f64) -> (f64, usize
         last = Some(out.heading);
         let err = wrap_pi(out.heading - step.truth.heading).abs();
         // The error stays inside 5σ of the filter's own heading σ at every sample.
-        assert!(err < 5.0 * out.heading_sigma, "step {i}: error {}′ vs σ {}′", err / ARCMIN, out.heading_sigma / ARCMIN);
+        assert!(
+            err < 5.0 * out.heading_sigma,
+            "step {i}: error {}′ vs σ {}′",
+            err / ARCMIN,
+            out.heading_sigma / ARCMIN
+        );
         if i > 60_000 {
             max_err = max_err.max(err);
         }
@@ -73,7 +85,11 @@ fn heading_wraps_at_north_for_a_vehicle_on_359_9_degrees() {
 
 #[test]
 fn heading_follows_a_turn_through_north() {
-    let turns = vec![Turn { at_h: 0.5, to_heading_deg: 20.0, rate_deg_s: 0.5 }];
+    let turns = vec![Turn {
+        at_h: 0.5,
+        to_heading_deg: 20.0,
+        rate_deg_s: 0.5,
+    }];
     let (max_err, crossings) = correction_run(340.0, turns, 1.0);
     assert!(max_err < 10.0 * ARCMIN, "max error {}′", max_err / ARCMIN);
     assert!(crossings >= 1);
@@ -105,7 +121,10 @@ fn mode_switch_keeps_every_state_and_never_coincides_with_a_reset() {
     let after = est.snapshot();
     assert_eq!(before.coefficients, after.coefficients);
     assert_eq!(before.misalignment, after.misalignment);
-    assert_eq!(before.c_enh, after.c_enh, "C_ENH must be kept at the switch");
+    assert_eq!(
+        before.c_enh, after.c_enh,
+        "C_ENH must be kept at the switch"
+    );
     assert_eq!(p_before, *est.covariance().matrix());
     // A reset and a switch requested together: the reset step keeps the mode.
     est.reset_filter();

@@ -2,7 +2,11 @@
 //! implemented nonlinear functions (relative error < 1e-5), at operating points over
 //! latitudes 10°–80°, rolled and pitched, turned case, misaligned pickoff, in both modes.
 
-use esg_model::chain::{body_from_case, geographic_from_body, inertial_from_geographic, pickoff_from_case};
+#![allow(clippy::needless_range_loop)] // index loops over state columns read like the maths
+
+use esg_model::chain::{
+    body_from_case, geographic_from_body, inertial_from_geographic, pickoff_from_case,
+};
 use esg_model::drift_model::{HarmonicDriftModel, PAPER_COEFFS_DEG_H};
 use esg_model::earth::{sidereal_angle, wrap_pi, ARCMIN};
 use esg_model::frames::{rotation_from_vector, Inertial, Vec3};
@@ -24,7 +28,11 @@ fn points() -> Vec<Point> {
         let lat = lat_deg.to_radians();
         let lon = 0.53 - 0.4 * i as f64;
         let t_ns = t0 + 3_600_000_000_000 * i as u64;
-        let (k, th, ga) = ((30.0 + 77.0 * i as f64).to_radians(), 0.03 - 0.02 * i as f64, -0.08 + 0.05 * i as f64);
+        let (k, th, ga) = (
+            (30.0 + 77.0 * i as f64).to_radians(),
+            0.03 - 0.02 * i as f64,
+            -0.08 + 0.05 * i as f64,
+        );
         let (az, tilt, psi) = (wrap_pi(-k + 0.01) + 7.0, lat - 0.004, 0.7 + 1.9 * i as f64);
         let delta = [10.0 * ARCMIN, -8.0 * ARCMIN, 6.0 * ARCMIN];
         let est_delta = [9.0 * ARCMIN, -7.0 * ARCMIN, 7.0 * ARCMIN];
@@ -43,7 +51,12 @@ fn points() -> Vec<Point> {
         };
         // The int frame frozen a little before: ĥ1 has moved since.
         let int = quasi_inertial_frame(&Vec3::new(0.0026, -0.0026, -1.0).normalize()).unwrap();
-        out.push(Point { est, epoch, int, heading: k });
+        out.push(Point {
+            est,
+            epoch,
+            int,
+            heading: k,
+        });
     }
     out
 }
@@ -70,7 +83,10 @@ fn eps(c: usize) -> f64 {
 
 fn check(name: &str, analytic: f64, fd: f64, scale: f64) {
     let err = (analytic - fd).abs() / scale.max(1e-300);
-    assert!(err < 1e-5, "{name}: analytic {analytic:e} vs fd {fd:e} (rel {err:e})");
+    assert!(
+        err < 1e-5,
+        "{name}: analytic {analytic:e} vs fd {fd:e} (rel {err:e})"
+    );
 }
 
 fn own_heading(est: &Estimate, epoch: &Epoch, guess: f64) -> f64 {
@@ -82,17 +98,25 @@ fn heading_sensitivity_matches_finite_differences() {
     for (pi, p) in points().iter().enumerate() {
         let k_ref = p.heading + 0.003;
         let s = heading_sensitivity(&p.est, &p.epoch, &p.int, k_ref).unwrap();
-        let g = |est: &Estimate, ep: &Epoch, k: f64| ep.triad_inputs(est).unwrap().heading(k).unwrap();
+        let g =
+            |est: &Estimate, ep: &Epoch, k: f64| ep.triad_inputs(est).unwrap().heading(k).unwrap();
         let scale = s.by_state.abs().max();
         for c in 0..N {
             let e = eps(c);
-            let fd = wrap_pi(g(&p.est.moved(&scaled(c, e), &p.int), &p.epoch, k_ref)
-                - g(&p.est.moved(&scaled(c, -e), &p.int), &p.epoch, k_ref))
-                / (2.0 * e);
-            check(&format!("pt {pi} G_x[{}]", STATE_NAMES[c]), s.by_state[c], fd, scale);
+            let fd = wrap_pi(
+                g(&p.est.moved(&scaled(c, e), &p.int), &p.epoch, k_ref)
+                    - g(&p.est.moved(&scaled(c, -e), &p.int), &p.epoch, k_ref),
+            ) / (2.0 * e);
+            check(
+                &format!("pt {pi} G_x[{}]", STATE_NAMES[c]),
+                s.by_state[c],
+                fd,
+                scale,
+            );
         }
         let e = 1e-6;
-        let fd = wrap_pi(g(&p.est, &p.epoch, k_ref + e) - g(&p.est, &p.epoch, k_ref - e)) / (2.0 * e);
+        let fd =
+            wrap_pi(g(&p.est, &p.epoch, k_ref + e) - g(&p.est, &p.epoch, k_ref - e)) / (2.0 * e);
         check(&format!("pt {pi} G_K"), s.by_h2_heading, fd, 1.0);
         for j in 0..3 {
             let mut d = Vector3::zeros();
@@ -114,7 +138,12 @@ fn heading_sensitivity_matches_finite_differences() {
                 ep_m.pitch -= e;
             }
             let fd = wrap_pi(g(&p.est, &ep_p, k_ref) - g(&p.est, &ep_m, k_ref)) / (2.0 * e);
-            check(&format!("pt {pi} G_rollpitch[{j}]"), s.by_roll_pitch[j], fd, 1.0);
+            check(
+                &format!("pt {pi} G_rollpitch[{j}]"),
+                s.by_roll_pitch[j],
+                fd,
+                1.0,
+            );
         }
     }
 }
@@ -128,29 +157,43 @@ fn fixed_point_heading_gradient_matches_finite_differences_and_22() {
         let scale = grad.abs().max();
         for c in 0..N {
             let e = eps(c);
-            let fd = wrap_pi(own_heading(&p.est.moved(&scaled(c, e), &p.int), &p.epoch, k)
-                - own_heading(&p.est.moved(&scaled(c, -e), &p.int), &p.epoch, k))
-                / (2.0 * e);
-            check(&format!("pt {pi} dK/dx[{}]", STATE_NAMES[c]), grad[c], fd, scale);
+            let fd = wrap_pi(
+                own_heading(&p.est.moved(&scaled(c, e), &p.int), &p.epoch, k)
+                    - own_heading(&p.est.moved(&scaled(c, -e), &p.int), &p.epoch, k),
+            ) / (2.0 * e);
+            check(
+                &format!("pt {pi} dK/dx[{}]", STATE_NAMES[c]),
+                grad[c],
+                fd,
+                scale,
+            );
         }
         // (22): δK ≈ (sin α Δh_x − cos α Δh_y)/cos φ for a level base; with roll and pitch it
         // differs by a few percent, so compare the magnitude of the Δh gradient loosely.
         let mag = (grad[0].powi(2) + grad[1].powi(2)).sqrt();
         let want = 1.0 / p.epoch.lat.cos();
-        assert!((mag - want).abs() / want < 0.25, "pt {pi}: |dK/dh| {mag} vs 1/cos φ {want}");
+        assert!(
+            (mag - want).abs() / want < 0.25,
+            "pt {pi}: |dK/dh| {mag} vs 1/cos φ {want}"
+        );
     }
 }
 
 fn drift_fd(p: &Point, own: bool, k_map: f64) -> SMatrix<f64, 3, N> {
     let model = HarmonicDriftModel;
     let w = |est: &Estimate| {
-        let k = if own { own_heading(est, &p.epoch, k_map) } else { k_map };
+        let k = if own {
+            own_heading(est, &p.epoch, k_map)
+        } else {
+            k_map
+        };
         mapped_drift(&model, est, &p.epoch, k).v
     };
     let mut m = SMatrix::<f64, 3, N>::zeros();
     for c in 0..N {
         let e = eps(c);
-        let d = (w(&p.est.moved(&scaled(c, e), &p.int)) - w(&p.est.moved(&scaled(c, -e), &p.int))) / (2.0 * e);
+        let d = (w(&p.est.moved(&scaled(c, e), &p.int)) - w(&p.est.moved(&scaled(c, -e), &p.int)))
+            / (2.0 * e);
         m.set_column(c, &d);
     }
     m
@@ -161,7 +204,11 @@ fn drift_and_dynamics_jacobians_match_finite_differences_in_both_modes() {
     let model = HarmonicDriftModel;
     for (pi, p) in points().iter().enumerate() {
         for own in [false, true] {
-            let k = if own { own_heading(&p.est, &p.epoch, p.heading) } else { p.heading + 0.002 };
+            let k = if own {
+                own_heading(&p.est, &p.epoch, p.heading)
+            } else {
+                p.heading + 0.002
+            };
             let s = heading_sensitivity(&p.est, &p.epoch, &p.int, k).unwrap();
             let dk = heading_gradient(&s, true);
             let jac = drift_jacobian(&model, &p.est, &p.epoch, k, own.then_some(&dk));
@@ -172,7 +219,12 @@ fn drift_and_dynamics_jacobians_match_finite_differences_in_both_modes() {
                     continue;
                 }
                 for r in 0..3 {
-                    check(&format!("pt {pi} own {own} dω[{r}]/d{}", STATE_NAMES[c]), jac[(r, c)], fd[(r, c)], scale);
+                    check(
+                        &format!("pt {pi} own {own} dω[{r}]/d{}", STATE_NAMES[c]),
+                        jac[(r, c)],
+                        fd[(r, c)],
+                        scale,
+                    );
                 }
             }
             // F rows: derivative of C^int (ω × ĥ) in int 1 and 3 along the estimate.
@@ -180,7 +232,11 @@ fn drift_and_dynamics_jacobians_match_finite_differences_in_both_modes() {
             let f = dynamics_rows(&jac, &omega, &p.est.h1, &p.int);
             let g = |x: &[f64; N]| {
                 let est = p.est.moved(x, &p.int);
-                let kk = if own { own_heading(&est, &p.epoch, k) } else { k };
+                let kk = if own {
+                    own_heading(&est, &p.epoch, k)
+                } else {
+                    k
+                };
                 let w = mapped_drift(&model, &est, &p.epoch, kk);
                 p.int.m * w.v.cross(&est.h1.v)
             };
@@ -191,8 +247,18 @@ fn drift_and_dynamics_jacobians_match_finite_differences_in_both_modes() {
                 if scale == 0.0 {
                     continue;
                 }
-                check(&format!("pt {pi} own {own} F[0][{}]", STATE_NAMES[c]), f[(0, c)], d[0], scale);
-                check(&format!("pt {pi} own {own} F[1][{}]", STATE_NAMES[c]), f[(1, c)], d[2], scale);
+                check(
+                    &format!("pt {pi} own {own} F[0][{}]", STATE_NAMES[c]),
+                    f[(0, c)],
+                    d[0],
+                    scale,
+                );
+                check(
+                    &format!("pt {pi} own {own} F[1][{}]", STATE_NAMES[c]),
+                    f[(1, c)],
+                    d[2],
+                    scale,
+                );
             }
         }
     }
@@ -207,14 +273,34 @@ fn measurement_jacobians_match_finite_differences() {
         let scale = h.abs().max();
         for c in 0..N {
             let e = eps(c);
-            let zp = calibration_measurement(&p.est.moved(&scaled(c, e), &p.int), &p.epoch, k_ref, &p.int);
-            let zm = calibration_measurement(&p.est.moved(&scaled(c, -e), &p.int), &p.epoch, k_ref, &p.int);
+            let zp = calibration_measurement(
+                &p.est.moved(&scaled(c, e), &p.int),
+                &p.epoch,
+                k_ref,
+                &p.int,
+            );
+            let zm = calibration_measurement(
+                &p.est.moved(&scaled(c, -e), &p.int),
+                &p.epoch,
+                k_ref,
+                &p.int,
+            );
             for r in 0..2 {
-                check(&format!("pt {pi} H[{r}][{}]", STATE_NAMES[c]), h[(r, c)], (zp[r] - zm[r]) / (2.0 * e), scale);
+                check(
+                    &format!("pt {pi} H[{r}][{}]", STATE_NAMES[c]),
+                    h[(r, c)],
+                    (zp[r] - zm[r]) / (2.0 * e),
+                    scale,
+                );
             }
             let vp = vertical_measurement(&p.est.moved(&scaled(c, e), &p.int), &p.epoch);
             let vm = vertical_measurement(&p.est.moved(&scaled(c, -e), &p.int), &p.epoch);
-            check(&format!("pt {pi} Hv[{}]", STATE_NAMES[c]), hv[c], (vp - vm) / (2.0 * e), hv.abs().max());
+            check(
+                &format!("pt {pi} Hv[{}]", STATE_NAMES[c]),
+                hv[c],
+                (vp - vm) / (2.0 * e),
+                hv.abs().max(),
+            );
         }
     }
 }
@@ -235,7 +321,8 @@ fn noise_jacobians_match_finite_differences() {
                     0..=2 => {
                         let mut v = Vector3::zeros();
                         v[j] = d;
-                        ep.h1_pickoff = Vec3::from_vector(rotation_from_vector(&v) * ep.h1_pickoff.v);
+                        ep.h1_pickoff =
+                            Vec3::from_vector(rotation_from_vector(&v) * ep.h1_pickoff.v);
                     }
                     3 => ep.roll += d,
                     4 => ep.pitch += d,
@@ -243,13 +330,26 @@ fn noise_jacobians_match_finite_differences() {
                     6 => ep.lon += d,
                     _ => k += d,
                 }
-                (calibration_measurement(&p.est, &ep, k, &p.int), vertical_measurement(&p.est, &ep))
+                (
+                    calibration_measurement(&p.est, &ep, k, &p.int),
+                    vertical_measurement(&p.est, &ep),
+                )
             };
             let ((zp, vp), (zm, vm)) = (perturb(1.0), perturb(-1.0));
             for r in 0..2 {
-                check(&format!("pt {pi} G[{r}][{}]", NOISE_SOURCES[j]), g[(r, j)], (zp[r] - zm[r]) / (2.0 * e), g.abs().max());
+                check(
+                    &format!("pt {pi} G[{r}][{}]", NOISE_SOURCES[j]),
+                    g[(r, j)],
+                    (zp[r] - zm[r]) / (2.0 * e),
+                    g.abs().max(),
+                );
             }
-            check(&format!("pt {pi} Gv[{}]", NOISE_SOURCES[j]), gv[j], (vp - vm) / (2.0 * e), gv.abs().max());
+            check(
+                &format!("pt {pi} Gv[{}]", NOISE_SOURCES[j]),
+                gv[j],
+                (vp - vm) / (2.0 * e),
+                gv.abs().max(),
+            );
         }
     }
 }

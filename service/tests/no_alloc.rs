@@ -62,7 +62,10 @@ fn working_steps_and_updates_allocate_nothing() {
     assert!(ALLOCS.load(Ordering::Relaxed) > before && *b == 1);
     for scenario in ["paper-fig3-calibration.toml", "paper-fig3-correction.toml"] {
         let (p, u, np, nu) = count_allocations(scenario);
-        assert!(np > 1000 && nu > 100, "{scenario}: too few steps ({np}, {nu})");
+        assert!(
+            np > 1000 && nu > 100,
+            "{scenario}: too few steps ({np}, {nu})"
+        );
         assert_eq!(p, 0, "{scenario}: {p} allocations in {np} working steps");
         assert_eq!(u, 0, "{scenario}: {u} allocations in {nu} update steps");
     }

@@ -12,7 +12,10 @@ use ssgc_service::core::estimator::{Estimator, Mode, Prior};
 use ssgc_service::core::inputs::{AidingInput, EsgInput, HeadingAid, Position};
 
 fn scenario(minutes: f64) -> Scenario {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/noise-free-correction.toml");
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../scenarios/noise-free-correction.toml"
+    );
     let mut s = Scenario::load(path).expect("scenario");
     s.time.duration_h = minutes / 60.0;
     s
@@ -33,13 +36,24 @@ fn noise_free_correction_heading_equals_truth() {
     for step in Simulator::new(&sc) {
         if let Some(a) = step.aiding {
             let heading = match a.heading_kind {
-                HeadingKind::Reference => HeadingAid::Reference { heading: a.heading, sigma: a.heading_sigma },
-                HeadingKind::Coarse => HeadingAid::Coarse { heading: a.heading, sigma: a.heading_sigma },
+                HeadingKind::Reference => HeadingAid::Reference {
+                    heading: a.heading,
+                    sigma: a.heading_sigma,
+                },
+                HeadingKind::Coarse => HeadingAid::Coarse {
+                    heading: a.heading,
+                    sigma: a.heading_sigma,
+                },
                 HeadingKind::Unavailable => HeadingAid::None,
             };
             est.aiding(&AidingInput {
                 t_ns: a.t_ns,
-                position: Some(Position { lat: a.lat, lon: a.lon, height: a.height, sigma_m: a.position_sigma_m }),
+                position: Some(Position {
+                    lat: a.lat,
+                    lon: a.lon,
+                    height: a.height,
+                    sigma_m: a.position_sigma_m,
+                }),
                 heading,
             });
         }

@@ -10,7 +10,7 @@ use nalgebra::{Matrix2, SMatrix, SVector};
 const NP: usize = N - 2;
 
 /// Continuous process-noise intensities, per second, in state units.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ProcessNoise {
     /// Spin-axis noise on Δh1 and Δh3, rad²/s.
     pub spin_axis: f64,

@@ -24,9 +24,13 @@ use esg_model::frames::{Dcm, Inertial, QuasiInertial, Vec3};
 use esg_model::gyro::propagate_spin_axis;
 use esg_model::triad::{TriadError, MAX_LATITUDE};
 use nalgebra::{SMatrix, SVector};
+use serde::{Deserialize, Serialize};
+
+mod export;
+pub use export::{EstimatorState, StateError};
 
 /// Operating mode (ALGORITHMS.md §5.1).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Mode {
     /// Waiting for the first ESG sample and aiding message.
     Init,
@@ -48,7 +52,7 @@ impl Mode {
 }
 
 /// The a-priori model values and their σ, from the calibration file.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Prior {
     /// Drift coefficients, deg/h.
     pub coefficients: [f64; N_COEFFS],
@@ -79,7 +83,7 @@ impl Default for Prior {
 }
 
 /// How the run starts.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum StartMode {
     /// Calibration when the first aiding carries a reference heading, correction when it
     /// carries a coarse heading.
@@ -144,7 +148,7 @@ pub struct StepGeometry {
 }
 
 /// Filter settings: process noise, measurement noise, gating, iterated update.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct FilterTuning {
     /// Continuous process noise.
     pub process: ProcessNoise,
@@ -189,7 +193,7 @@ impl Default for FilterTuning {
 const R_FLOOR: f64 = (0.01 * ARCSEC) * (0.01 * ARCSEC);
 
 /// What the last measurement update did.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct UpdateRecord {
     /// Innovations (z1, z2), or (z_v, NaN) in correction.
     pub innovations: [f64; 2],
@@ -202,7 +206,7 @@ pub struct UpdateRecord {
 }
 
 /// Counters of the filter.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub struct FilterCounters {
     /// Updates applied.
     pub updates: u64,

@@ -2,6 +2,7 @@
 //! The process shell converts bus payloads into these after validation.
 
 use esg_model::frames::{Body, Pickoff, Vec3};
+use serde::{Deserialize, Serialize};
 
 /// One working-rate sample of the ESG, the case drive and the IMU vertical.
 #[derive(Debug, Clone, Copy)]
@@ -25,7 +26,7 @@ pub struct EsgInput {
 }
 
 /// Which heading, if any, an aiding message carries.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum HeadingAid {
     /// None.
     None,
@@ -46,7 +47,7 @@ pub enum HeadingAid {
 }
 
 /// One measurement-rate aiding message.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
 pub struct AidingInput {
     /// Time of validity, UTC ns since the Unix epoch.
     pub t_ns: u64,
@@ -57,7 +58,7 @@ pub struct AidingInput {
 }
 
 /// A geodetic position with its 1σ.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Position {
     /// Geodetic latitude, rad.
     pub lat: f64,

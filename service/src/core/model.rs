@@ -335,8 +335,8 @@ pub fn drift_jacobian<M: DriftModel>(
     let basis = model.basis(&h.v, &n);
     let p = Matrix3::identity() - h.v * h.v.transpose();
     let mut jac = SMatrix::<f64, 3, N>::zeros();
-    for j in 0..N_COEFFS {
-        jac.set_column(K0 + j, &(c_i_kp * p * basis[j] * RAD_S_PER_DEG_H));
+    for (j, f) in basis.iter().enumerate() {
+        jac.set_column(K0 + j, &(c_i_kp * p * f * RAD_S_PER_DEG_H));
     }
     let w = model.drift(&est.coefficients, &h.v, &n);
     let jh = model.jacobian_h(&est.coefficients, &h.v, &n) * RAD_S_PER_DEG_H;

@@ -41,16 +41,30 @@ pub fn estimator(sc: &Scenario) -> Estimator {
     est
 }
 
-pub fn feed(est: &mut Estimator, step: &SimStep) -> Result<StepOutput, ssgc_service::core::estimator::StepError> {
+pub fn feed(
+    est: &mut Estimator,
+    step: &SimStep,
+) -> Result<StepOutput, ssgc_service::core::estimator::StepError> {
     if let Some(a) = step.aiding {
         let heading = match a.heading_kind {
-            HeadingKind::Reference => HeadingAid::Reference { heading: a.heading, sigma: a.heading_sigma },
-            HeadingKind::Coarse => HeadingAid::Coarse { heading: a.heading, sigma: a.heading_sigma },
+            HeadingKind::Reference => HeadingAid::Reference {
+                heading: a.heading,
+                sigma: a.heading_sigma,
+            },
+            HeadingKind::Coarse => HeadingAid::Coarse {
+                heading: a.heading,
+                sigma: a.heading_sigma,
+            },
             HeadingKind::Unavailable => HeadingAid::None,
         };
         est.aiding(&AidingInput {
             t_ns: a.t_ns,
-            position: Some(Position { lat: a.lat, lon: a.lon, height: a.height, sigma_m: a.position_sigma_m }),
+            position: Some(Position {
+                lat: a.lat,
+                lon: a.lon,
+                height: a.height,
+                sigma_m: a.position_sigma_m,
+            }),
             heading,
         });
     }
