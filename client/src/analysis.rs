@@ -21,7 +21,7 @@
 
 use std::collections::BTreeMap;
 
-use bus_schema::{COEFFICIENT_NAMES, MODE_CORRECTION};
+use bus_schema::{COEFFICIENT_NAMES, MODE_CALIBRATION, MODE_CORRECTION};
 use serde::Serialize;
 
 use crate::columns::{Table, TableError};
@@ -157,6 +157,8 @@ pub struct QuantitySummary {
     pub final_sigma: f64,
     /// Hours since the epoch from which |error| < 3σ and |error − final| ≤ 10 % band.
     pub settled_after_h: Option<f64>,
+    /// Share of the rows after the first hour with |error| ≤ 3σ.
+    pub within_3sigma_after_1h: f64,
 }
 
 impl QuantitySummary {
@@ -178,11 +180,14 @@ impl QuantitySummary {
             let i = rows[k];
             error[i].abs() < 3.0 * sigma[i] && (error[i] - final_error).abs() <= band
         });
+        let after: Vec<usize> = rows.iter().copied().filter(|&i| t_s[i] >= 3600.0).collect();
+        let inside = after.iter().filter(|&&i| error[i].abs() <= 3.0 * sigma[i]).count();
         Some(QuantitySummary {
             unit,
             final_error,
             final_sigma,
             settled_after_h: settled.map(|t| t / 3600.0),
+            within_3sigma_after_1h: inside as f64 / after.len().max(1) as f64,
         })
     }
 }
@@ -208,6 +213,8 @@ pub struct Joined {
     pub heading_sigma_arcmin: Vec<f64>,
     /// Coefficients, misalignment (arcmin) and C_ENH, in that order.
     pub estimates: Vec<ErrorSeries>,
+    /// NIS of the update at each row (NaN where the file has none).
+    pub nis: Vec<f64>,
 }
 
 /// Names and units of the estimated quantities (CSV columns); misalignment is scaled to arcmin.
@@ -259,7 +266,9 @@ impl Joined {
                 sigma: sigma.iter().map(|s| s * scale).collect(),
             });
         }
+        let nis = pick(estimate, "nis", true).unwrap_or_else(|_| vec![f64::NAN; pairs.len()]);
         Ok(Joined {
+            nis,
             t_s: pick(truth, "t_s", false)?,
             mode: pick(estimate, "mode", true)?,
             heading_error_arcmin,
@@ -304,7 +313,17 @@ impl Joined {
                     .map(|s| (q.name.clone(), s))
             })
             .collect();
+        let mean_nis = |mode: u32| {
+            let v: Vec<f64> = (0..self.t_s.len())
+                .filter(|&i| self.mode[i] == f64::from(mode) && self.t_s[i] >= 3600.0)
+                .map(|i| self.nis[i])
+                .filter(|x| x.is_finite())
+                .collect();
+            (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+        };
         Summary {
+            mean_nis_calibration: mean_nis(MODE_CALIBRATION),
+            mean_nis_correction: mean_nis(MODE_CORRECTION),
             rows: self.t_s.len(),
             duration_h: self.t_s.last().map_or(0.0, |t| t / 3600.0),
             heading,
@@ -322,6 +341,9 @@ pub struct Summary {
     pub duration_h: f64,
     pub heading: Option<HeadingSummary>,
     pub estimates: BTreeMap<String, QuantitySummary>,
+    /// Mean NIS after the first hour of the calibration rows (2 dof) and correction rows (1 dof).
+    pub mean_nis_calibration: Option<f64>,
+    pub mean_nis_correction: Option<f64>,
 }
 
 #[cfg(test)]

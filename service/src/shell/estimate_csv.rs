@@ -29,7 +29,7 @@ use std::path::{Path, PathBuf};
 use crate::core::estimator::EstimateSnapshot;
 
 /// Column names, in the order written.
-pub const COLUMNS: [&str; 46] = [
+pub const COLUMNS: [&str; 47] = [
     "t_s",
     "t_ns",
     "mode",
@@ -76,6 +76,7 @@ pub const COLUMNS: [&str; 46] = [
     "sigma_c_h",
     "z1",
     "z2",
+    "nis",
 ];
 
 /// How often buffered rows are flushed, monotonic ns.
@@ -164,6 +165,7 @@ impl EstimateCsv {
         for z in s.innovations {
             self.put(field.float(z))?;
         }
+        self.put(field.float(s.nis))?;
         self.writer
             .write_record(None::<&[u8]>)
             .map_err(|e| self.error(e.into()))
