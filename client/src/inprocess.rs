@@ -34,6 +34,14 @@ pub enum InProcessError {
     /// The final calibration could not be saved.
     #[error(transparent)]
     Calibration(#[from] CalibrationError),
+    /// Stopped by SIGINT or SIGTERM; the files hold the run so far.
+    #[error("stopped by {signal} after {steps} working steps")]
+    Stopped {
+        /// The signal's name.
+        signal: &'static str,
+        /// Steps processed.
+        steps: u64,
+    },
     /// A sample failed validation: the simulator and the schema disagree (a bug).
     #[error("sample of step {step} failed validation: {message}")]
     Invalid {
@@ -121,6 +129,14 @@ pub fn run(
                 heading_sigma: out.map_or(f64::NAN, |o| o.heading_sigma),
                 snapshot: &snapshot,
             })?;
+        }
+        if i.is_multiple_of(1000) && crate::signals::requested() {
+            truth.flush()?;
+            estimate.flush()?;
+            return Err(InProcessError::Stopped {
+                signal: crate::signals::received_name().unwrap_or("a signal"),
+                steps: processed,
+            });
         }
         if let Some(bar) = &bar {
             if i.is_multiple_of(36_000) {
