@@ -112,6 +112,13 @@ pub struct HeadingSummary {
     /// Hours after the segment's start from which the 10-min mean stays within 5′ (2′).
     pub within_5arcmin_after_h: Option<f64>,
     pub within_2arcmin_after_h: Option<f64>,
+    pub within_1arcmin_after_h: Option<f64>,
+    /// Over the last 40 h of the segment (the whole segment when shorter): per-sample RMS,
+    /// RMS of the 10-min mean, both arcmin.
+    pub rms_last_40h_arcmin: f64,
+    pub rms_10min_mean_last_40h_arcmin: f64,
+    /// Share of the samples after the segment's first 2 h with |error| ≤ 3σ.
+    pub within_3sigma_after_2h: f64,
 }
 
 impl HeadingSummary {
@@ -131,6 +138,7 @@ impl HeadingSummary {
             .filter(|(e, s)| e.abs() <= 3.0 * **s)
             .count();
         let mean = trailing_mean(t_s, error_arcmin, MEAN_WINDOW_S);
+        let last_40h = t_s.partition_point(|&t| t < (end - 40.0 * 3600.0).max(start));
         let within = |limit: f64| {
             settled_since(t_s, |i| mean[i].abs() <= limit).map(|t| (t - start) / 3600.0)
         };
@@ -145,6 +153,17 @@ impl HeadingSummary {
             mean_10min_final_arcmin: *mean.last()?,
             within_5arcmin_after_h: within(5.0),
             within_2arcmin_after_h: within(2.0),
+            within_1arcmin_after_h: within(1.0),
+            rms_last_40h_arcmin: rms(&error_arcmin[last_40h..]),
+            rms_10min_mean_last_40h_arcmin: rms(&mean[last_40h..]),
+            within_3sigma_after_2h: {
+                let from = t_s.partition_point(|&t| t < start + 7200.0);
+                let n = t_s.len() - from;
+                let inside = (from..t_s.len())
+                    .filter(|&i| error_arcmin[i].abs() <= 3.0 * sigma_arcmin[i])
+                    .count();
+                inside as f64 / n.max(1) as f64
+            },
         })
     }
 }

@@ -42,6 +42,14 @@ pub enum InProcessError {
         /// Steps processed.
         steps: u64,
     },
+    /// An output file could not be written.
+    #[error("{}: cannot write: {source}", path.display())]
+    Output {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
     /// A sample failed validation: the simulator and the schema disagree (a bug).
     #[error("sample of step {step} failed validation: {message}")]
     Invalid {
@@ -156,6 +164,7 @@ pub fn run(
     let final_calibration =
         calibration_from_snapshot(&est.snapshot(), last_t_ns, "ssgc experiment --in-process");
     final_calibration.save(out.join("calibration.toml"))?;
+    write_covariance(&est, &out.join("final_covariance.json"))?;
     Ok(InProcessFacts {
         processed,
         wall: started.elapsed(),
@@ -168,4 +177,25 @@ pub fn inputs(out: &Path) -> (PathBuf, PathBuf) {
         out.join(crate::service_inputs::SERVICE_CONFIG),
         out.join(crate::service_inputs::CALIBRATION_IN),
     )
+}
+
+/// The final P as correlations and σ, for the observability evidence of the reports.
+fn write_covariance(est: &Estimator, path: &Path) -> Result<(), InProcessError> {
+    let p = est.covariance().matrix();
+    let n = ssgc_service::core::state::N;
+    let sigma: Vec<f64> = (0..n).map(|i| p[(i, i)].max(0.0).sqrt()).collect();
+    let corr: Vec<Vec<f64>> = (0..n)
+        .map(|i| (0..n).map(|j| p[(i, j)] / (sigma[i] * sigma[j]).max(1e-300)).collect())
+        .collect();
+    let doc = serde_json::json!({
+        "states": ssgc_service::core::state::STATE_NAMES,
+        "sigma": sigma,
+        "correlation": corr,
+    });
+    std::fs::write(path, serde_json::to_string(&doc).unwrap_or_default()).map_err(|source| {
+        InProcessError::Output {
+            path: path.to_path_buf(),
+            source,
+        }
+    })
 }
