@@ -75,7 +75,8 @@ pub fn body_from_pickoff(
     case_angle: f64,
     misalignment: &[f64; 3],
 ) -> Dcm<Body, Pickoff> {
-    body_from_case(mount_azimuth, mount_tilt, case_angle) * pickoff_from_case(misalignment).transpose()
+    body_from_case(mount_azimuth, mount_tilt, case_angle)
+        * pickoff_from_case(misalignment).transpose()
 }
 
 /// Mount azimuth and tilt that put zkp exactly on the south celestial pole for a level vehicle

@@ -72,6 +72,7 @@ pub fn sidereal_angle(utc_unix_ns: u64) -> f64 {
     let t = (d + f) / 36_525.0;
     let arcsec = 0.014_506
         + t * (4_612.156_534
-            + t * (1.391_581_7 + t * (-0.000_000_44 + t * (-0.000_029_956 + t * -0.000_000_036_8))));
+            + t * (1.391_581_7
+                + t * (-0.000_000_44 + t * (-0.000_029_956 + t * -0.000_000_036_8))));
     wrap_two_pi(earth_rotation_angle(utc_unix_ns) + arcsec * ARCSEC)
 }

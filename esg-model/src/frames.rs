@@ -59,7 +59,14 @@ pub struct Vec3<F: Frame> {
 
 impl<F: Frame> fmt::Debug for Vec3<F> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "Vec3<{}>({}, {}, {})", F::NAME, self.v.x, self.v.y, self.v.z)
+        write!(
+            f,
+            "Vec3<{}>({}, {}, {})",
+            F::NAME,
+            self.v.x,
+            self.v.y,
+            self.v.z
+        )
     }
 }
 

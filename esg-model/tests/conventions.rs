@@ -14,7 +14,11 @@ use serde_json::Value;
 
 fn vectors() -> Value {
     let path = std::env::var("SSGC_CONVENTION_VECTORS").unwrap_or_else(|_| {
-        concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/vectors/conventions.json").to_string()
+        concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../shared/vectors/conventions.json"
+        )
+        .to_string()
     });
     let text = std::fs::read_to_string(&path)
         .unwrap_or_else(|e| panic!("golden vectors {path}: cannot read: {e}"));
@@ -25,7 +29,9 @@ fn vectors() -> Value {
         "golden vectors {path}: no `cases`"
     );
     assert!(
-        v["sidereal"]["cases"].as_array().is_some_and(|c| !c.is_empty()),
+        v["sidereal"]["cases"]
+            .as_array()
+            .is_some_and(|c| !c.is_empty()),
         "golden vectors {path}: no `sidereal.cases`"
     );
     v
@@ -42,7 +48,11 @@ fn vec3(v: &Value, key: &str) -> [f64; 3] {
         .as_array()
         .unwrap_or_else(|| panic!("golden vectors: `{key}` missing or not an array"));
     assert_eq!(a.len(), 3, "golden vectors: `{key}` is not a 3-vector");
-    [a[0].as_f64().unwrap(), a[1].as_f64().unwrap(), a[2].as_f64().unwrap()]
+    [
+        a[0].as_f64().unwrap(),
+        a[1].as_f64().unwrap(),
+        a[2].as_f64().unwrap(),
+    ]
 }
 
 fn mat(v: &Value, key: &str) -> [[f64; 3]; 3] {
@@ -85,8 +95,16 @@ fn frames_pickoff_drift_and_triad_match_golden_vectors() {
     for (n, case) in v["cases"].as_array().unwrap().iter().enumerate() {
         let i = &case["inputs"];
         let o = &case["outputs"];
-        let (lat, lon, s) = (num(i, "lat_rad"), num(i, "lon_rad"), num(i, "sidereal_angle_rad"));
-        let (k, th, ga) = (num(i, "heading_rad"), num(i, "pitch_rad"), num(i, "roll_rad"));
+        let (lat, lon, s) = (
+            num(i, "lat_rad"),
+            num(i, "lon_rad"),
+            num(i, "sidereal_angle_rad"),
+        );
+        let (k, th, ga) = (
+            num(i, "heading_rad"),
+            num(i, "pitch_rad"),
+            num(i, "roll_rad"),
+        );
         let (a, phi0, psi) = (
             num(i, "mount_azimuth_rad"),
             num(i, "mount_tilt_rad"),
@@ -108,18 +126,45 @@ fn frames_pickoff_drift_and_triad_match_golden_vectors() {
         let h1_kp: Vec3<Case> = c_i_kp.transpose() * h1_i;
         close3("h1_case", n, h1_kp.to_array(), vec3(o, "h1_case"), 1e-12);
         let h1_kn: Vec3<Pickoff> = c_kn_kp * h1_kp;
-        close3("h1_pickoff", n, h1_kn.to_array(), vec3(o, "h1_pickoff"), 1e-12);
+        close3(
+            "h1_pickoff",
+            n,
+            h1_kn.to_array(),
+            vec3(o, "h1_pickoff"),
+            1e-12,
+        );
 
         let f_c = Vec3::from_array(vec3(i, "specific_force_body_g"));
         let n_kp: Vec3<Case> = c_c_kp.transpose() * f_c;
-        close3("specific_force_case_g", n, n_kp.to_array(), vec3(o, "specific_force_case_g"), 1e-12);
+        close3(
+            "specific_force_case_g",
+            n,
+            n_kp.to_array(),
+            vec3(o, "specific_force_case_g"),
+            1e-12,
+        );
 
         let basis = model.basis(&h1_kp.v, &n_kp.v);
         let want = o["drift_basis_case"].as_array().expect("drift_basis_case");
-        assert_eq!(want.len(), 12, "case {n}: drift_basis_case must have 12 rows");
+        assert_eq!(
+            want.len(),
+            12,
+            "case {n}: drift_basis_case must have 12 rows"
+        );
         for (j, w) in want.iter().enumerate() {
-            let w: Vec<f64> = w.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
-            close3(&format!("basis[{j}]"), n, basis[j].into(), [w[0], w[1], w[2]], 1e-12);
+            let w: Vec<f64> = w
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_f64().unwrap())
+                .collect();
+            close3(
+                &format!("basis[{j}]"),
+                n,
+                basis[j].into(),
+                [w[0], w[1], w[2]],
+                1e-12,
+            );
         }
         let coeffs: Vec<f64> = i["drift_coefficients_deg_per_h"]
             .as_array()
@@ -129,22 +174,37 @@ fn frames_pickoff_drift_and_triad_match_golden_vectors() {
             .collect();
         let coeffs: [f64; 12] = coeffs.try_into().expect("12 coefficients");
         let w = model.drift(&coeffs, &h1_kp.v, &n_kp.v);
-        close3("drift_case_rad_per_s", n, w.into(), vec3(o, "drift_case_rad_per_s"), 1e-18);
+        close3(
+            "drift_case_rad_per_s",
+            n,
+            w.into(),
+            vec3(o, "drift_case_rad_per_s"),
+            1e-18,
+        );
 
         // Triad heading: h1^c from the pickoff through the misalignment, h2^c from the heading.
         let c_c_kn = c_c_kp * c_kn_kp.transpose();
         let inputs = TriadInputs::new(c_c_kn * h1_kn, &h1_i, &H2_INERTIAL, &c_i_h, th, ga).unwrap();
         let got = inputs.heading(k).unwrap();
         let want = num(o, "triad_heading_rad");
-        assert!(wrap_pi(got - want).abs() < 1e-12, "case {n} triad heading {got} vs {want}");
+        assert!(
+            wrap_pi(got - want).abs() < 1e-12,
+            "case {n} triad heading {got} vs {want}"
+        );
         let off = num(i, "heading_offset_for_h2_rad");
         let got = inputs.heading(k + off).unwrap();
         let want = num(o, "triad_heading_one_iteration_rad");
-        assert!(wrap_pi(got - want).abs() < 1e-12, "case {n} one iteration {got} vs {want}");
+        assert!(
+            wrap_pi(got - want).abs() < 1e-12,
+            "case {n} one iteration {got} vs {want}"
+        );
         // The fixed point recovers the true heading from the offset guess.
         if lat.abs() < esg_model::triad::MAX_LATITUDE {
             let fp = inputs.heading_fixed_point(k + off).unwrap();
-            assert!(wrap_pi(fp.heading - k).abs() < 1e-9, "case {n} fixed point {fp:?} vs {k}");
+            assert!(
+                wrap_pi(fp.heading - k).abs() < 1e-9,
+                "case {n} fixed point {fp:?} vs {k}"
+            );
         }
     }
 }
@@ -152,12 +212,23 @@ fn frames_pickoff_drift_and_triad_match_golden_vectors() {
 #[test]
 fn sidereal_angle_matches_erfa() {
     let v = vectors();
-    for (n, case) in v["sidereal"]["cases"].as_array().unwrap().iter().enumerate() {
+    for (n, case) in v["sidereal"]["cases"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .enumerate()
+    {
         let t = case["utc_unix_ns"].as_u64().expect("utc_unix_ns");
         let gmst = sidereal_angle(t);
         let era = earth_rotation_angle(t);
         let (wg, we) = (num(case, "gmst_rad"), num(case, "era_rad"));
-        assert!(wrap_pi(gmst - wg).abs() < 1e-8, "case {n}: gmst {gmst} vs {wg}");
-        assert!(wrap_pi(era - we).abs() < 1e-8, "case {n}: era {era} vs {we}");
+        assert!(
+            wrap_pi(gmst - wg).abs() < 1e-8,
+            "case {n}: gmst {gmst} vs {wg}"
+        );
+        assert!(
+            wrap_pi(era - we).abs() < 1e-8,
+            "case {n}: era {era} vs {we}"
+        );
     }
 }

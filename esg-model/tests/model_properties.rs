@@ -17,7 +17,9 @@ fn drift_jacobian_matches_finite_differences() {
     let j = model.jacobian_h(&PAPER_COEFFS_DEG_H, &h, &n);
     let f = |h: &Vector3<f64>| {
         let b = model.basis(h, &n);
-        (0..12).fold(Vector3::zeros(), |acc, i| acc + b[i] * PAPER_COEFFS_DEG_H[i])
+        (0..12).fold(Vector3::zeros(), |acc, i| {
+            acc + b[i] * PAPER_COEFFS_DEG_H[i]
+        })
     };
     let eps = 1e-6;
     for c in 0..3 {
@@ -94,7 +96,10 @@ fn correction_fixed_point_converges_near_north_at_high_latitude() {
             assert!(fp.evaluations <= 12, "lat {lat_deg}: {fp:?}");
             let slope = inputs.slope(k).unwrap();
             let s2 = lat.sin().powi(2);
-            assert!((slope - s2).abs() < 0.25 * s2 + 0.02, "lat {lat_deg}: G_K {slope} vs sin² {s2}");
+            assert!(
+                (slope - s2).abs() < 0.25 * s2 + 0.02,
+                "lat {lat_deg}: G_K {slope} vs sin² {s2}"
+            );
         }
     }
 }
