@@ -255,6 +255,60 @@ impl Covariance {
     }
 }
 
+/// Everything a [`Covariance`] holds, as plain values (checkpoints): P and Φ_k column-major.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct CovarianceState {
+    /// P, N×N, column-major.
+    pub p: Vec<f64>,
+    /// The Δh block of Φ_k, 2×2, column-major.
+    pub phi_a: [f64; 4],
+    /// The Δh rows of Φ_k over the parameters, 2×(N−2), column-major.
+    pub phi_b: Vec<f64>,
+    /// Time accumulated in Φ_k, s.
+    pub elapsed_s: f64,
+    /// Process-noise diagonal.
+    pub q: [f64; N],
+}
+
+impl Covariance {
+    /// The full state.
+    pub fn export_state(&self) -> CovarianceState {
+        let mut phi_a = [0.0; 4];
+        phi_a.copy_from_slice(self.phi_a.as_slice());
+        CovarianceState {
+            p: self.p.as_slice().to_vec(),
+            phi_a,
+            phi_b: self.phi_b.as_slice().to_vec(),
+            elapsed_s: self.elapsed_s,
+            q: self.q,
+        }
+    }
+
+    /// The covariance of `state`; `None` when a size is wrong, a value is not finite, P is not
+    /// symmetric, or (with `positive_definite`) P is not positive definite.
+    pub fn from_state(state: &CovarianceState, positive_definite: bool) -> Option<Self> {
+        if state.p.len() != N * N || state.phi_b.len() != 2 * NP {
+            return None;
+        }
+        let p = StateMatrix::from_column_slice(&state.p);
+        let finite = state.phi_a.iter().chain(&state.phi_b).chain(&state.q);
+        if !finite.chain(p.iter()).all(|v| v.is_finite())
+            || !state.elapsed_s.is_finite()
+            || (p - p.transpose()).abs().max() > 1e-12 * p.abs().max()
+            || (positive_definite && !is_positive_definite(&p))
+        {
+            return None;
+        }
+        Some(Self {
+            p,
+            phi_a: Matrix2::from_column_slice(&state.phi_a),
+            phi_b: SMatrix::from_column_slice(&state.phi_b),
+            elapsed_s: state.elapsed_s,
+            q: state.q,
+        })
+    }
+}
+
 fn is_positive_definite(p: &StateMatrix) -> bool {
     p.iter().all(|v| v.is_finite()) && p.cholesky().is_some()
 }

@@ -571,17 +571,21 @@ impl<M: DriftModel> Estimator<M> {
 
         let mut reference_stale = false;
         let correction = self.mode == Mode::Correction;
-        let (mapping_heading, heading) = match (self.mode, self.reference) {
+        // The drift is mapped (9) with the mode's attitude source: in calibration the reference
+        // heading, held between aiding messages. The heading put out is the instrument's own
+        // in both modes: in calibration G(K_ref) would pass sin²φ of the reference noise
+        // through (7.5′ RMS at 59.93° with a 10′ reference, against 1.1′ for the fixed point).
+        let mapping_heading = match (self.mode, self.reference) {
             (Mode::Calibration, Some(r)) => {
                 reference_stale = esg.t_ns.saturating_sub(r.t_ns) > 2 * self.measurement_period_ns;
-                let held = wrap_two_pi(r.heading + wrap_pi(own - r.own_at_fix));
-                (held, triad.heading(held)?)
+                wrap_two_pi(r.heading + wrap_pi(own - r.own_at_fix))
             }
-            _ => (own, own),
+            _ => own,
         };
+        let heading = own;
 
-        let sens = heading_sensitivity(&self.est, &epoch, &self.int, mapping_heading)?;
-        let grad = heading_gradient(&sens, correction);
+        let sens = heading_sensitivity(&self.est, &epoch, &self.int, own)?;
+        let grad = heading_gradient(&sens, true);
         self.omega = mapped_drift(&self.model, &self.est, &epoch, mapping_heading);
         let drift_jac = drift_jacobian(
             &self.model,
@@ -600,7 +604,7 @@ impl<M: DriftModel> Estimator<M> {
 
         Ok(StepOutput {
             heading,
-            heading_sigma: self.heading_sigma(&sens, &grad, correction),
+            heading_sigma: self.heading_sigma(&sens, &grad),
             pitch: esg.pitch,
             roll: esg.roll,
             mode: self.mode,
@@ -610,28 +614,15 @@ impl<M: DriftModel> Estimator<M> {
         })
     }
 
-    /// σ_K² = ∂K/∂x P ∂K/∂xᵀ plus the attitude source: pickoff and roll/pitch noise through the
-    /// heading (and the fixed point in correction), the reference heading in calibration.
-    fn heading_sigma(&self, s: &HeadingSensitivity, grad: &StateRow, own: bool) -> f64 {
-        let gain = if own {
-            1.0 / (1.0 - s.by_h2_heading)
-        } else {
-            1.0
-        };
+    /// σ_K² = ∂K/∂x P ∂K/∂xᵀ plus the per-sample noise of the attitude source: pickoff and
+    /// roll/pitch noise through the triad and the fixed point (gain 1/(1 − G_K)).
+    fn heading_sigma(&self, s: &HeadingSensitivity, grad: &StateRow) -> f64 {
+        let gain = 1.0 / (1.0 - s.by_h2_heading);
         let sp = self.tuning.pickoff_sigma * gain;
         let sr = self.tuning.roll_pitch_sigma * gain;
         let mut v = self.cov.output_variance(grad);
         v += s.by_pickoff.iter().map(|g| (g * sp).powi(2)).sum::<f64>();
-        v += s
-            .by_roll_pitch
-            .iter()
-            .map(|g| (g * sr).powi(2))
-            .sum::<f64>();
-        if !own {
-            if let Some(r) = self.reference {
-                v += (s.by_h2_heading * r.sigma).powi(2);
-            }
-        }
+        v += s.by_roll_pitch.iter().map(|g| (g * sr).powi(2)).sum::<f64>();
         v.max(0.0).sqrt()
     }
 

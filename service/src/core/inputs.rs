@@ -47,7 +47,7 @@ pub enum HeadingAid {
 }
 
 /// One measurement-rate aiding message.
-#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct AidingInput {
     /// Time of validity, UTC ns since the Unix epoch.
     pub t_ns: u64,
