@@ -22,12 +22,39 @@ def fmt(v, nd=2):
     return str(v)
 
 def row(name, values, nd=2):
+    if not values:
+        return f"| {name} | — | |"
     vals = [v for v in values.values() if v is not None]
     med = statistics.median(vals) if vals else None
     never = sum(1 for v in values.values() if v is None)
     per = " / ".join(fmt(values[s], nd) for s in sorted(values))
     note = f" ({never} never)" if never else ""
     return f"| {name} | {fmt(med, nd)}{note} | {per} |"
+
+def prior_sigmas(case, seed):
+    """σ of the a-priori calibration file of a calibration run (misalignment in arcmin)."""
+    import tomllib
+    f = root / case / f"seed{seed}" / "calibration" / "calibration-in.toml"
+    try:
+        d = tomllib.loads(f.read_text())
+    except OSError:
+        return {}
+    out = dict(d["coefficient_sigmas_deg_h"])
+    for i, v in enumerate(d["misalignment_sigma_rad"]):
+        out[f"delta{i + 1}"] = v * 180 / 3.141592653589793 * 60
+    for n, v in zip(["c_e", "c_n", "c_h"], d["c_enh_sigma_deg_h"]):
+        out[n] = v
+    return out
+
+def correlations(case, seeds):
+    for s in seeds:
+        f = root / case / f"seed{s}" / "calibration" / "final_covariance.json"
+        if f.exists():
+            d = json.loads(f.read_text())
+            n, c = d["states"], d["correlation"]
+            pairs = sorted(((abs(c[i][j]), n[i], n[j], c[i][j]) for i in range(len(n)) for j in range(i + 1, len(n))), reverse=True)
+            return s, ", ".join(f"{a}–{b} {v:+.3f}" for _, a, b, v in pairs[:8])
+    return None
 
 def stays_within(case, seed, name, limit):
     """Hours from which |estimate − truth| of `name` stays below `limit` (CSV units)."""
@@ -54,19 +81,28 @@ for case in [c.name for c in sorted(root.iterdir()) if c.is_dir()]:
     cal, cor = load(case, "calibration"), load(case, "correction")
     print(f"\n### {case}\n")
     if cal:
-        print(f"Calibration, {len(cal)} seeds (seeds {', '.join(map(str, sorted(cal)))}): median | per seed\n")
-        print("| quantity | median | per seed |\n|---|---|---|")
-        for q in ["delta1", "delta2", "delta3"]:
-            print(row(f"{q} final error (′)", {s: a["estimates"][q]["final_error"] for s, a in cal.items()}, 3))
-            print(row(f"{q} settled after (h)", {s: a["estimates"][q]["settled_after_h"] for s, a in cal.items()}, 1))
+        seeds = sorted(cal)
+        print(f"Calibration, 50 h, seeds {', '.join(map(str, seeds))}: medians over the seeds, [min, max] of the final error.\n")
+        prior = prior_sigmas(case, seeds[0])
+        print("| state | prior σ | final σ | final σ / prior σ | final error | inside 3σ after 1 h (worst seed) |")
+        print("|---|---|---|---|---|---|")
+        for q in ["k0", "k1N", "k2", "k3N", "k4", "k5N", "mu12", "mu23", "mu31", "nu12", "nu23", "nu31",
+                  "delta1", "delta2", "delta3", "c_e", "c_n", "c_h"]:
+            e = [cal[s]["estimates"][q]["final_error"] for s in seeds]
+            sg = [cal[s]["estimates"][q]["final_sigma"] for s in seeds]
+            c = [cal[s]["estimates"][q]["within_3sigma_after_1h"] for s in seeds]
+            unit = cal[seeds[0]]["estimates"][q]["unit"]
+            ps = prior.get(q)
+            ratio = statistics.median(sg) / ps if ps else None
+            print(f"| {q} ({unit}) | {fmt(ps, 4)} | {statistics.median(sg):.4f} | {fmt(ratio, 3)} | "
+                  f"{statistics.median(e):+.4f} [{min(e):+.4f}, {max(e):+.4f}] | {min(c):.3f} |")
+        print("\n| quantity | median | per seed |\n|---|---|---|")
         for q in ["delta1", "delta2", "delta3"]:
             print(row(f"{q}: |error| < 1′ from (h)", {s: stays_within(case, s, q, 1.0 / 60.0 * 3.141592653589793 / 180.0) for s in cal}, 2))
-        for q in ["k0", "k1N", "k2", "k3N", "k4", "k5N", "mu12", "mu23", "mu31", "nu12", "nu23", "nu31", "c_e", "c_n", "c_h"]:
-            print(row(f"{q} final error (deg/h)", {s: a["estimates"][q]["final_error"] for s, a in cal.items()}, 4))
-            print(row(f"{q} final σ (deg/h)", {s: a["estimates"][q]["final_sigma"] for s, a in cal.items()}, 4))
-            print(row(f"{q} inside 3σ after 1 h", {s: a["estimates"][q]["within_3sigma_after_1h"] for s, a in cal.items()}, 3))
-        print(row("min over states of 3σ containment after 1 h", {s: min(v["within_3sigma_after_1h"] for v in a["estimates"].values()) for s, a in cal.items()}, 3))
-        print(row("mean NIS (calibration, 2 dof)", {s: a.get("mean_nis_calibration") for s, a in cal.items()}, 3))
+        print(row("mean NIS after 1 h (2 dof)", {s: cal[s].get("mean_nis_calibration") for s in seeds}, 3))
+        corr = correlations(case, seeds)
+        if corr:
+            print("\nLargest final correlations (seed %d): %s" % corr)
     if cor:
         h = {s: a["heading"] for s, a in cor.items()}
         print(f"\nCorrection, {len(cor)} seeds: median | per seed\n")
