@@ -7,7 +7,7 @@
 //! - (c) the simulator SIGKILLed under a running service: an `ESG_STALE` attitude follows
 //!   within the deadline (the latency is printed), the service lives on and keeps publishing
 //!   its status;
-//! - (d) a corrupt calibration file, a missing one, `--checkpoint` and an unknown option: exit
+//! - (d) a corrupt calibration file, a missing one and an unknown option: exit
 //!   2 with one line on stderr.
 
 use std::path::{Path, PathBuf};
@@ -339,13 +339,10 @@ fn bad_files_and_options_exit_2_with_one_line() {
     let missing = dir.join("missing.toml");
     let prefix = unique_prefix("pipebadinput");
     let path = |p: &Path| p.to_str().unwrap().to_owned();
-    let cases: [(Vec<String>, &str); 4] = [
+    // (A bad checkpoint is no startup error: tests/reliability.rs.)
+    let cases: [(Vec<String>, &str); 3] = [
         (vec!["--calibration".into(), path(&corrupt)], "corrupt.toml"),
         (vec!["--calibration".into(), path(&missing)], "missing.toml"),
-        (
-            vec!["--checkpoint".into(), "state.bin".into()],
-            "not implemented",
-        ),
         (vec!["--frobnicate".into()], "--frobnicate"),
     ];
     for (args, needle) in cases {

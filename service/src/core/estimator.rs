@@ -188,6 +188,11 @@ impl Default for FilterTuning {
     }
 }
 
+/// Largest heading 1σ taken from an aiding message, rad (a heading known to ±π is unknown).
+const MAX_HEADING_SIGMA: f64 = core::f64::consts::PI;
+/// Largest position 1σ taken from an aiding message, m (an Earth radius).
+const MAX_POSITION_SIGMA_M: f64 = 6.4e6;
+
 /// Floor of every measurement-noise variance, rad² (0.01″): keeps S invertible on
 /// noise-free data.
 const R_FLOOR: f64 = (0.01 * ARCSEC) * (0.01 * ARCSEC);
@@ -745,9 +750,25 @@ impl<M: DriftModel> Estimator<M> {
 
     fn take_aiding(&mut self, aid: &AidingInput) {
         if let Some(p) = aid.position {
-            self.position = Some(p);
+            // A σ beyond any physical meaning (validation only asks σ ≥ 0) would make P
+            // infinite: bounded here.
+            self.position = Some(Position {
+                sigma_m: p.sigma_m.min(MAX_POSITION_SIGMA_M),
+                ..p
+            });
         }
-        match aid.heading {
+        let aid_heading = match aid.heading {
+            HeadingAid::Reference { heading, sigma } => HeadingAid::Reference {
+                heading,
+                sigma: sigma.min(MAX_HEADING_SIGMA),
+            },
+            HeadingAid::Coarse { heading, sigma } => HeadingAid::Coarse {
+                heading,
+                sigma: sigma.min(MAX_HEADING_SIGMA),
+            },
+            HeadingAid::None => HeadingAid::None,
+        };
+        match aid_heading {
             HeadingAid::Reference { heading, sigma } => {
                 self.fresh_reference = Some((heading, sigma));
                 self.reference = Some(HeldReference {

@@ -15,6 +15,7 @@
 //! ```
 
 mod calibration;
+pub mod checkpoint;
 mod config;
 mod toml_error;
 

@@ -41,7 +41,9 @@ pub struct Cli {
     /// Writes the estimate at each applied aiding message to this CSV file.
     #[arg(long, value_name = "PATH")]
     pub estimate_csv: Option<PathBuf>,
-    /// Checkpoint file (not implemented yet: the service refuses to start with it).
+    /// Checkpoint file: resumed from when it exists and is valid (else the run starts from the
+    /// calibration file and creates it); written every runtime.checkpoint_interval_s of sample
+    /// time and at clean shutdown.
     #[arg(long, value_name = "PATH")]
     pub checkpoint: Option<PathBuf>,
 }

@@ -17,7 +17,7 @@
 //!
 //! ```
 //! use ssgc_service::shell::estimate_csv::COLUMNS;
-//! assert_eq!(COLUMNS.len(), 46);
+//! assert_eq!(COLUMNS.len(), 47);
 //! assert_eq!(&COLUMNS[..3], &["t_s", "t_ns", "mode"]);
 //! assert_eq!(COLUMNS[26], "sigma_k0");
 //! ```

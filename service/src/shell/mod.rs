@@ -4,7 +4,8 @@
 //! | module | holds |
 //! |---|---|
 //! | [`cli`] | the command line (*contract*) and its one-line usage errors |
-//! | [`startup`] | config, calibration → core `Prior`, start mode; `--checkpoint` refusal |
+//! | [`startup`] | config, calibration → core `Prior`, start mode; the `--checkpoint` to resume from |
+//! | [`checkpointing`] | resuming from a checkpoint, writing one every `runtime.checkpoint_interval_s` and at shutdown |
 //! | [`bus`] | the service's node and ports; the listeners of the event-driven strategies |
 //! | [`convert`] | bus payloads → core inputs (with the config's noise overrides) |
 //! | [`aiding_queue`] | aiding held until the working step it belongs to |
@@ -35,6 +36,7 @@
 pub mod aiding_queue;
 pub mod attitude;
 pub mod bus;
+pub mod checkpointing;
 pub mod cli;
 pub mod control;
 pub mod convert;

@@ -21,11 +21,14 @@ use bus_schema::{
 use iceoryx2::identifiers::UniquePublisherId;
 use iceoryx2::port::update_connections::UpdateConnections;
 
-use crate::core::estimator::{Estimator, Mode, ModeChange, Prior, StartMode, StepError, StepOutput};
+use crate::core::estimator::{
+    Estimator, Mode, ModeChange, Prior, StartMode, StepError, StepOutput,
+};
 use crate::files::ServiceConfig;
 use crate::shell::aiding_queue::AidingQueue;
 use crate::shell::attitude::{self, Held};
 use crate::shell::bus::{Bus, BusError};
+use crate::shell::checkpointing::Checkpointing;
 use crate::shell::convert::{aiding_input, esg_input};
 use crate::shell::cycle_stats::CycleStats;
 use crate::shell::estimate_csv::{EstimateCsv, EstimateCsvError, EstimateRow};
@@ -67,7 +70,8 @@ pub struct Processor {
     updates: CycleStats,
     esg_outage: Staleness,
     aiding_outage: Staleness,
-    first_t_ns: Option<u64>,
+    pub(super) first_t_ns: Option<u64>,
+    pub(super) checkpoint: Option<Checkpointing>,
     attitude_seq: u64,
     status_seq: u64,
     csv: Option<EstimateCsv>,
@@ -104,6 +108,7 @@ impl Processor {
             steps: CycleStats::default(),
             updates: CycleStats::default(),
             first_t_ns: None,
+            checkpoint: None,
             attitude_seq: 0,
             status_seq: 0,
             csv,
@@ -177,6 +182,7 @@ impl Processor {
 
     /// Flushes the estimate file and logs the run's totals; the first CSV error, if any.
     pub fn finish(mut self) -> Result<(), EstimateCsvError> {
+        self.write_checkpoint("at shutdown");
         if let Some(mut csv) = self.csv.take() {
             if let Err(e) = csv.flush() {
                 self.csv_error.get_or_insert(e);
@@ -266,6 +272,7 @@ impl Processor {
                 return self.publish_attitude(bus, self.held.for_sample(s, flags));
             }
         }
+        self.check_resumed(s.t_ns);
         let first = *self.first_t_ns.get_or_insert_with(|| {
             tracing::info!("first ESG sample: t_ns {}", s.t_ns);
             s.t_ns
@@ -296,6 +303,7 @@ impl Processor {
         if applied {
             self.write_estimate(t_s, s.t_ns, solution.mode, result.as_ref().ok());
         }
+        self.checkpoint_if_due(s.t_ns);
         Ok(())
     }
 

@@ -85,7 +85,7 @@ impl RunError {
 
 /// Runs the service until SIGINT/SIGTERM.
 pub fn run(cli: &Cli) -> Result<(), RunError> {
-    let startup = Startup::load(cli)?;
+    let mut startup = Startup::load(cli)?;
     let csv = cli
         .estimate_csv
         .as_deref()
@@ -114,6 +114,14 @@ pub fn run(cli: &Cli) -> Result<(), RunError> {
         startup.calibration_out.clone(),
         csv,
     );
+    if let Some(path) = &startup.checkpoint {
+        processor.set_checkpoint_file(path.clone());
+    }
+    if let Some(cp) = startup.resume.take() {
+        if let Err(e) = processor.resume(cp) {
+            tracing::warn!("checkpoint refused: {e}; starting from the calibration file");
+        }
+    }
     let result = match startup.config.runtime.wait_strategy {
         WaitStrategy::Event => wait_event::run(&bus, &mut processor),
         WaitStrategy::Busy => wait_busy::run(&bus, &mut processor),

@@ -16,6 +16,7 @@ use std::path::PathBuf;
 
 use crate::core::ekf::ProcessNoise;
 use crate::core::estimator::{EstimateSnapshot, FilterTuning, Prior, StartMode};
+use crate::files::checkpoint::{Checkpoint, CheckpointError};
 use crate::files::{
     format_utc, Calibration, CalibrationError, ConfigError, Estimate, ServiceConfig,
     StartMode as ConfigStartMode,
@@ -32,12 +33,6 @@ pub enum StartupError {
     /// The calibration file is missing, corrupt, or of another format version.
     #[error(transparent)]
     Calibration(#[from] CalibrationError),
-    /// `--checkpoint` was given: checkpoints are a later issue.
-    #[error("--checkpoint {}: checkpoints are not implemented yet", path.display())]
-    CheckpointNotImplemented {
-        /// The path given.
-        path: PathBuf,
-    },
 }
 
 /// The settings a run starts from.
@@ -49,14 +44,16 @@ pub struct Startup {
     pub prior: Prior,
     /// Where "save calibration" writes.
     pub calibration_out: PathBuf,
+    /// `--checkpoint`: where checkpoints are written.
+    pub checkpoint: Option<PathBuf>,
+    /// The checkpoint to resume from (the file existed and was accepted).
+    pub resume: Option<Checkpoint>,
 }
 
 impl Startup {
-    /// Reads the files the command line names.
+    /// Reads the files the command line names. A checkpoint that cannot be used is not an
+    /// error: it is refused with one warning line and the run starts from the calibration file.
     pub fn load(cli: &Cli) -> Result<Startup, StartupError> {
-        if let Some(path) = &cli.checkpoint {
-            return Err(StartupError::CheckpointNotImplemented { path: path.clone() });
-        }
         let config = match &cli.config {
             Some(path) => ServiceConfig::load(path)?,
             None => ServiceConfig::default(),
@@ -69,12 +66,42 @@ impl Startup {
             config,
             prior,
             calibration_out: cli.calibration_out().to_path_buf(),
+            checkpoint: cli.checkpoint.clone(),
+            resume: cli.checkpoint.as_deref().and_then(read_checkpoint),
         })
     }
 
     /// The core's start mode of `filter.start_mode`.
     pub fn start_mode(&self) -> StartMode {
         core_start_mode(self.config.filter.start_mode)
+    }
+}
+
+/// The checkpoint at `path` if it exists and is accepted; logs what happened.
+fn read_checkpoint(path: &std::path::Path) -> Option<Checkpoint> {
+    match Checkpoint::load(path, bus_schema::utc_now_ns()) {
+        Ok(cp) => {
+            let e = &cp.estimator;
+            tracing::info!(
+                "resuming from checkpoint {}: t_ns {:?}, mode {:?}, {} updates",
+                path.display(),
+                e.last_t_ns,
+                e.mode,
+                e.counters.updates
+            );
+            Some(cp)
+        }
+        Err(CheckpointError::NotFound { .. }) => {
+            tracing::info!(
+                "no checkpoint at {}: starting from the calibration file; it will be created",
+                path.display()
+            );
+            None
+        }
+        Err(e) => {
+            tracing::warn!("{e}: refused, starting from the calibration file");
+            None
+        }
     }
 }
 
@@ -211,10 +238,17 @@ mod tests {
             &["--calibration", corrupt][..],
             &["--calibration", "/nonexistent/cal.toml"],
             &["--config", corrupt],
-            &["--checkpoint", "state.bin"],
         ] {
             let error = Startup::load(&cli(args)).unwrap_err().to_string();
             assert!(!error.contains('\n'), "{args:?}: {error}");
+        }
+        // A missing or corrupt checkpoint is no error: the run starts from the calibration.
+        let garbage = dir.join("garbage.bin");
+        std::fs::write(&garbage, b"not a checkpoint at all").unwrap();
+        for path in [dir.join("absent.bin"), garbage] {
+            let s = Startup::load(&cli(&["--checkpoint", path.to_str().unwrap()])).unwrap();
+            assert!(s.resume.is_none());
+            assert_eq!(s.checkpoint.as_deref(), Some(path.as_path()));
         }
         std::fs::remove_dir_all(&dir).unwrap();
     }

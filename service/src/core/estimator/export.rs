@@ -11,7 +11,8 @@
 //! let est = Estimator::new(Prior::default());
 //! let state = est.export_state();
 //! let back = Estimator::from_state(HarmonicDriftModel, state.clone()).unwrap();
-//! assert_eq!(back.export_state(), state);
+//! // (NaN innovations before any update: compare the printed values, NaN == NaN there.)
+//! assert_eq!(format!("{:?}", back.export_state()), format!("{state:?}"));
 //! ```
 
 use serde::{Deserialize, Serialize};
