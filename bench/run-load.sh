@@ -8,12 +8,16 @@
 #
 #   bash bench/run-load.sh            # from the workspace, after `cargo build --release`
 #   DURATION_S=60 STRATEGY=hybrid OUT=/tmp/load bash bench/run-load.sh
+#   RT=1 bash bench/run-load.sh       # the pipeline and the listener under SCHED_FIFO 50 (chrt)
 set -euo pipefail
 
 cd "$(dirname "$0")/.."
 DURATION_S=${DURATION_S:-600}
 STRATEGY=${STRATEGY:-event}
+RT=${RT:-0}
 BIN=target/release
+PRIO=()
+[[ $RT == 1 ]] && PRIO=(chrt -f 50)
 OUT=${OUT:-/tmp/ssgc-load-$$}
 mkdir -p "$OUT"
 
@@ -40,15 +44,15 @@ trap cleanup EXIT INT TERM
 stress-ng --cpu 2 --timeout $((DURATION_S + 120))s --quiet &
 STRESS=$!
 sleep 2
-echo "$(date -u +%FT%TZ) load: stress-ng --cpu 2 (pid $STRESS); ssgc up --speed 1, $STRATEGY, ${DURATION_S} s"
-$BIN/ssgc up --scenario "$SCENARIO" --speed 1 >"$OUT/up.log" 2>&1 &
+echo "$(date -u +%FT%TZ) load: stress-ng --cpu 2 (pid $STRESS); ssgc up --speed 1, $STRATEGY, ${DURATION_S} s, RT=$RT"
+"${PRIO[@]}" $BIN/ssgc up --scenario "$SCENARIO" --speed 1 >"$OUT/up.log" 2>&1 &
 UP=$!
 # Wait for the service to publish its first status, then listen for the whole run.
 for _ in $(seq 100); do
     $BIN/ssgc status --json >/dev/null 2>&1 && break
     sleep 0.2
 done
-$BIN/ssgc-bench listen --seconds "$DURATION_S" --json "$OUT/latency.json" >"$OUT/listen.txt" 2>"$OUT/listen.log" &
+"${PRIO[@]}" $BIN/ssgc-bench listen --seconds "$DURATION_S" --json "$OUT/latency.json" >"$OUT/listen.txt" 2>"$OUT/listen.log" &
 LISTEN=$!
 START=$(date +%s)
 wait "$LISTEN"
@@ -58,23 +62,23 @@ cleanup
 UP= STRESS=
 ELAPSED=$(( $(date +%s) - START ))
 
-python3 - "$OUT" "$ELAPSED" <<'PY'
+python3 - "$OUT" "$ELAPSED" "$RT" <<'PY'
 import json, sys
-out, elapsed = sys.argv[1], sys.argv[2]
+out, elapsed, rt = sys.argv[1], sys.argv[2], sys.argv[3]
 s = json.load(open(f"{out}/status.json"))
 lat = json.load(open(f"{out}/latency.json"))
 c, cyc = s["counters"], s["cycle_time_us"]
 n, miss = c["esg_processed"], c["deadline_misses"]
 frac = miss / n if n else float("nan")
-print(f"load test: {elapsed} s under stress-ng --cpu 2")
+print(f"load test: {elapsed} s under stress-ng --cpu 2, RT={rt}")
 print(f"  deadline misses: {miss} of {n} steps = {100 * frac:.4f} % (target < 0.01 %: {'met' if frac < 1e-4 else 'MISSED'})")
 print(f"  ESG missed {c['esg_missed']}, ESG stale events {c['esg_stale_events']}, rejected {c['rejected_total']}")
 print(f"  step µs: p50 {cyc['step']['p50']} p99 {cyc['step']['p99']} max {cyc['step']['max']}; "
       f"update µs: p50 {cyc['update']['p50']} p99 {cyc['update']['p99']} max {cyc['update']['max']}")
-print(f"  end-to-end (event-driven client) µs: p50 {lat['p50_us']:.1} p90 {lat['p90_us']:.1} "
-      f"p99 {lat['p99_us']:.1} p99.9 {lat['p999_us']:.1} max {lat['max_us']:.1} "
+print(f"  end-to-end (event-driven client) µs: p50 {lat['p50_us']:.1f} p90 {lat['p90_us']:.1f} "
+      f"p99 {lat['p99_us']:.1f} p99.9 {lat['p999_us']:.1f} max {lat['max_us']:.1f} "
       f"over {lat['samples']} samples ({lat['not_seen']} not seen)")
-json.dump({"elapsed_s": int(elapsed), "deadline_miss_fraction": frac, "status": s, "latency": lat},
+json.dump({"elapsed_s": int(elapsed), "rt": rt == "1", "deadline_miss_fraction": frac, "status": s, "latency": lat},
           open(f"{out}/load-summary.json", "w"), indent=2)
 PY
 grep -i -E "late|lateness" "$OUT/up.log" | tail -3 || true

@@ -53,8 +53,8 @@ pub struct LatencyArgs {
     /// Measured samples per pattern and pipeline (after the warm-up).
     #[arg(long, default_value_t = 20_000)]
     pub samples: u64,
-    /// Samples sent before measuring (connection set-up, INIT of the filter).
-    #[arg(long, default_value_t = 300)]
+    /// Samples sent before measuring, in every round (connection set-up, INIT of the filter).
+    #[arg(long, default_value_t = 100)]
     pub warmup: u64,
     /// Publication patterns: rates in Hz, or `max` (the next sample right after the reply).
     #[arg(long, value_delimiter = ',', default_value = "100,1000,max")]
@@ -71,11 +71,15 @@ pub struct LatencyArgs {
     /// Write every figure as JSON.
     #[arg(long)]
     pub json: Option<PathBuf>,
-    /// Measurements per pipeline while a compiler or stress test disturbs it (1: no retry).
-    #[arg(long, default_value_t = 3)]
-    pub attempts: u32,
-    /// Longest wait for a quiet machine before each pipeline, s (0: do not wait).
-    #[arg(long, default_value_t = 1800)]
+    /// Rounds per pattern: each round measures every pipeline on samples/rounds samples, so
+    /// that noise from other processes on the shared machine hits all pipelines alike.
+    #[arg(long, default_value_t = 10)]
+    pub rounds: u64,
+    /// Pin the bench to CPU 0 and the second process (service or relay) to CPU 1.
+    #[arg(long)]
+    pub pin: bool,
+    /// Longest wait for a quiet machine before each pipeline of a round, s (0: do not wait).
+    #[arg(long, default_value_t = 0)]
     pub quiet_wait_s: u64,
 }
 

@@ -32,11 +32,9 @@ impl CpuWindow {
         }
     }
 
-    /// Percent of one core since the start (`None` if the process is gone).
-    pub fn percent(&self) -> Option<f64> {
-        let cpu = cpu_seconds(self.pid)? - self.cpu_s;
-        let wall = (bus_schema::monotonic_ns() - self.wall_ns) as f64 * 1e-9;
-        Some(100.0 * cpu / wall.max(1e-9))
+    /// CPU seconds used since the start (`None` if the process is gone).
+    pub fn cpu_s(&self) -> Option<f64> {
+        Some(cpu_seconds(self.pid)? - self.cpu_s)
     }
 
     /// Wall seconds since the start.

@@ -33,10 +33,29 @@ pub struct Outcome {
     pub measured: u64,
     /// Measured samples without a reply.
     pub lost: u64,
-    /// CPU of the peer process over the measured window, % of one core.
-    pub peer_cpu_percent: Option<f64>,
+    /// CPU seconds of the peer process over the measured window.
+    pub peer_cpu_s: Option<f64>,
     /// Wall time of the measured window, s.
     pub wall_s: f64,
+}
+
+impl Outcome {
+    /// CPU of the peer over the measured window(s), % of one core.
+    pub fn peer_cpu_percent(&self) -> Option<f64> {
+        self.peer_cpu_s.map(|c| 100.0 * c / self.wall_s.max(1e-9))
+    }
+
+    /// Adds the samples of another round.
+    pub fn merge(&mut self, other: &Outcome) {
+        let _ = self.histogram.add(&other.histogram);
+        self.measured += other.measured;
+        self.lost += other.lost;
+        self.peer_cpu_s = match (self.peer_cpu_s, other.peer_cpu_s) {
+            (Some(a), Some(b)) => Some(a + b),
+            _ => None,
+        };
+        self.wall_s += other.wall_s;
+    }
 }
 
 struct Tally {
@@ -128,15 +147,15 @@ pub fn drive(
     }
     let measured = tally.sent.saturating_sub(warmup);
     tally.lost += (tally.next_expected.max(warmup)..tally.sent).count() as u64;
-    let (peer_cpu_percent, wall_s) = match window {
-        Some(w) => (w.percent(), w.elapsed_s()),
+    let (peer_cpu_s, wall_s) = match window {
+        Some(w) => (w.cpu_s(), w.elapsed_s()),
         None => (None, 0.0),
     };
     Ok(Outcome {
         histogram: tally.histogram,
         measured,
         lost: tally.lost,
-        peer_cpu_percent,
+        peer_cpu_s,
         wall_s,
     })
 }

@@ -54,7 +54,11 @@ impl Iox2Pair {
         let request = ports::publisher(&request_service)?;
         let request_event = match busy {
             true => None,
-            false => Some(ports::notifier(&ports::open_event(&node, REQUEST_EVENT, None)?)?),
+            false => Some(ports::notifier(&ports::open_event(
+                &node,
+                REQUEST_EVENT,
+                None,
+            )?)?),
         };
         let reply_service = ports::open_as::<_, AttitudeSolution>(&node, REPLY)?;
         let reply = ports::subscriber_with_buffer(&reply_service, 16)?;
@@ -63,7 +67,11 @@ impl Iox2Pair {
         } else {
             &["relay-iox2"]
         };
-        let label = if busy { "relay (busy)" } else { "relay (event)" };
+        let label = if busy {
+            "relay (busy)"
+        } else {
+            "relay (event)"
+        };
         let mut relay = Peer::spawn(label, bench_bin, args, &dir.join("relay-iox2.log"))?;
         relay.wait_until("connect", Duration::from_secs(10), || {
             request_service.dynamic_config().number_of_subscribers() >= 1
@@ -106,9 +114,12 @@ impl Transport for Iox2Pair {
     fn send(&mut self, step: &Step) -> Result<(), BenchError> {
         let mut esg = step.esg;
         esg.publish_mono_ns = monotonic_ns();
-        self.request.send_copy(esg).map_err(bus("send bench/request"))?;
+        self.request
+            .send_copy(esg)
+            .map_err(bus("send bench/request"))?;
         if let Some(n) = &self.request_event {
-            n.notify().map_err(|e| BenchError::Bus(format!("notify: {e:?}")))?;
+            n.notify()
+                .map_err(|e| BenchError::Bus(format!("notify: {e:?}")))?;
         }
         Ok(())
     }
@@ -145,7 +156,7 @@ pub fn relay(busy: bool) -> Result<(), BenchError> {
                 return Ok(());
             }
             spins = spins.wrapping_add(1);
-            if spins % (1 << 20) == 0 && orphaned() {
+            if spins.is_multiple_of(1 << 20) && orphaned() {
                 return Ok(());
             }
             core::hint::spin_loop();

@@ -1,5 +1,8 @@
-//! `ssgc-bench latency`: per pattern, the baselines then ssgc-service with each wait strategy,
-//! every pipeline on a bus of its own (`SSGC_IOX2_PREFIX`), one after the other.
+//! `ssgc-bench latency`: per pattern, the baselines and ssgc-service with each wait strategy,
+//! interleaved in rounds (every pipeline measures samples/rounds samples per round, in turn),
+//! every pipeline on a bus of its own (`SSGC_IOX2_PREFIX`) and with a fresh second process.
+//! Interleaving spreads the noise of the shared machine over all pipelines, so that the ratios
+//! of one run compare like with like.
 
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -8,7 +11,7 @@ use bus_schema::monotonic_ns;
 use bus_schema::ports::PREFIX_ENV;
 use sensors_sim::scenario::Scenario;
 
-use crate::cli::{LatencyArgs, Pattern};
+use crate::cli::{LatencyArgs, Pattern, Strategy};
 use crate::driver::{drive, Outcome};
 use crate::error::BenchError;
 use crate::iox2_pair::Iox2Pair;
@@ -16,160 +19,224 @@ use crate::ours::Ours;
 use crate::quiet::{self, Watch};
 use crate::report::{self, Machine, Row, ServiceCounters};
 use crate::samples::{self, Step};
-use crate::transport::Transport;
 use crate::uds_pair::UdsPair;
+
+/// One pipeline of the comparison.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Pipeline {
+    Floor,
+    Iox2Event,
+    Uds,
+    Ours(Strategy),
+}
+
+impl Pipeline {
+    fn label(self) -> String {
+        match self {
+            Pipeline::Floor => report::FLOOR.to_string(),
+            Pipeline::Iox2Event => report::IOX2_EVENT.to_string(),
+            Pipeline::Uds => report::UDS.to_string(),
+            Pipeline::Ours(s) => format!("ours/{}", s.name()),
+        }
+    }
+
+    fn tag(self) -> &'static str {
+        match self {
+            Pipeline::Floor => "floor",
+            Pipeline::Iox2Event => "event",
+            Pipeline::Uds => "uds",
+            Pipeline::Ours(s) => s.name(),
+        }
+    }
+}
+
+/// What a run needs besides the pattern.
+struct Context<'a> {
+    exe: &'a Path,
+    service_bin: &'a Path,
+    scenario: &'a Scenario,
+    warmup: u64,
+}
+
+/// The accumulated result of one pipeline over the rounds.
+#[derive(Default)]
+struct Accumulated {
+    outcome: Option<Outcome>,
+    counters: Option<ServiceCounters>,
+    disturbed_by: Vec<String>,
+}
 
 /// A fresh bus for the next pipeline: a resource prefix of its own, inherited by the peer.
 fn fresh_bus(n: &mut u32) {
     *n += 1;
     let prefix = format!("ssgcb{}n{}_", std::process::id(), n);
-    // Single-threaded here; the peers inherit it.
+    // Single-threaded at this point (no Watch running); the peers inherit it.
     std::env::set_var(PREFIX_ENV, prefix);
 }
 
-/// Directory of the run's files (configs, logs).
-fn run_dir() -> Result<PathBuf, BenchError> {
-    let dir = std::env::temp_dir().join(format!("ssgc-bench-{}", std::process::id()));
-    std::fs::create_dir_all(&dir)
-        .map_err(BenchError::io(format!("cannot create {}", dir.display())))?;
-    Ok(dir)
+fn create_dir(d: &Path) -> Result<(), BenchError> {
+    std::fs::create_dir_all(d).map_err(BenchError::io(format!("cannot create {}", d.display())))
 }
 
-fn sub_dir(dir: &Path, name: &str) -> Result<PathBuf, BenchError> {
-    let d = dir.join(name);
-    std::fs::create_dir_all(&d).map_err(BenchError::io(format!("cannot create {}", d.display())))?;
-    Ok(d)
-}
-
-fn measure(
-    label: &str,
+/// One measurement of `pipeline`: start its second process, drive, stop.
+fn once(
+    ctx: &Context<'_>,
+    pipeline: Pipeline,
     pattern: Pattern,
-    transport: &mut dyn Transport,
     steps: &[Step],
-    warmup: u64,
-) -> Result<Outcome, BenchError> {
-    tracing::info!("{pattern}: {label}: {} samples", steps.len());
-    let outcome = drive(transport, steps, warmup, pattern)?;
-    tracing::info!(
-        "{pattern}: {label}: p50 {:.1} µs, p99 {:.1} µs, lost {}, cpu {:.1} %",
-        outcome.histogram.value_at_quantile(0.5) as f64 * 1e-3,
-        outcome.histogram.value_at_quantile(0.99) as f64 * 1e-3,
-        outcome.lost,
-        outcome.peer_cpu_percent.unwrap_or(f64::NAN)
-    );
-    Ok(outcome)
-}
-
-/// Measures one pipeline on a fresh bus, again (up to `--attempts`) while a compiler or a
-/// stress test disturbed it; waits for a quiet machine first.
-fn attempts(
-    args: &LatencyArgs,
-    bus_n: &mut u32,
-    label: &str,
-    pattern: Pattern,
-    mut once: impl FnMut() -> Result<Row, BenchError>,
-) -> Result<Row, BenchError> {
-    let attempts = args.attempts.max(1);
-    for attempt in 1.. {
-        if args.quiet_wait_s > 0 {
-            quiet::wait_quiet(Duration::from_secs(args.quiet_wait_s));
+    dir: &Path,
+) -> Result<(Outcome, Option<ServiceCounters>), BenchError> {
+    let warmup = ctx.warmup;
+    match pipeline {
+        Pipeline::Floor | Pipeline::Iox2Event => {
+            let mut pair = Iox2Pair::start(ctx.exe, pipeline == Pipeline::Floor, dir)?;
+            let o = drive(&mut pair, steps, warmup, pattern)?;
+            pair.stop();
+            Ok((o, None))
         }
-        fresh_bus(bus_n);
-        let watch = Watch::start();
-        let result = once();
-        let disturbed = watch.finish();
-        let mut row = result?;
-        row.disturbed = disturbed;
-        if !disturbed || attempt >= attempts {
-            return Ok(row);
+        Pipeline::Uds => {
+            let mut pair = UdsPair::start(ctx.exe, dir)?;
+            let o = drive(&mut pair, steps, warmup, pattern)?;
+            pair.stop();
+            Ok((o, None))
         }
-        tracing::warn!(
-            "{pattern}: {label}: a compiler or stress test ran meanwhile: measuring again ({attempt}/{attempts})"
-        );
+        Pipeline::Ours(strategy) => {
+            let mut ours = Ours::start(ctx.service_bin, ctx.scenario, pattern, strategy, dir)?;
+            let o = drive(&mut ours, steps, warmup, pattern)?;
+            let status = ours.status_after(monotonic_ns(), Duration::from_millis(2_500));
+            if !ours.stop() {
+                tracing::warn!("{}: the service had to be killed", pipeline.label());
+            }
+            Ok((o, status.as_ref().map(ServiceCounters::from)))
+        }
     }
-    unreachable!("the loop returns")
 }
 
 /// Runs the benchmark; prints the tables and writes `--json`.
 pub fn run(args: &LatencyArgs) -> Result<(), BenchError> {
     let exe = std::env::current_exe().map_err(BenchError::io("cannot find ssgc-bench"))?;
-    let bin_dir = exe.parent().map(Path::to_path_buf).unwrap_or_default();
-    let service_bin = bin_dir.join("ssgc-service");
+    let service_bin = exe.with_file_name("ssgc-service");
     if !service_bin.is_file() {
         return Err(BenchError::MissingBinary { path: service_bin });
     }
     let scenario = Scenario::load(&args.scenario)?;
-    let dir = run_dir()?;
+    if args.pin {
+        crate::peer::pin(0, 1)?;
+    }
+    let dir: PathBuf = std::env::temp_dir().join(format!("ssgc-bench-{}", std::process::id()));
+    create_dir(&dir)?;
+    let ctx = Context {
+        exe: &exe,
+        service_bin: &service_bin,
+        scenario: &scenario,
+        warmup: args.warmup,
+    };
     let machine = Machine::here();
+    let mut pipelines = Vec::new();
+    if args.baselines {
+        pipelines.extend([Pipeline::Floor, Pipeline::Iox2Event, Pipeline::Uds]);
+    }
+    pipelines.extend(args.strategies.iter().map(|&s| Pipeline::Ours(s)));
+    let rounds = args.rounds.max(1);
+    let per_round = args.samples.div_ceil(rounds);
     let mut rows = Vec::new();
     let mut bus_n = 0;
-    let n = args.warmup + args.samples;
     for &pattern in &args.patterns {
-        let steps = samples::record(&scenario, pattern.working_rate_hz(), n);
-        let tag = pattern.to_string().replace(' ', "");
-        let p = pattern.to_string();
-        let warmup = args.warmup;
-        if args.baselines {
-            let d = sub_dir(&dir, &format!("{tag}-floor"))?;
-            rows.push(attempts(args, &mut bus_n, report::FLOOR, pattern, || {
-                let mut floor = Iox2Pair::start(&exe, true, &d)?;
-                let o = measure(report::FLOOR, pattern, &mut floor, &steps, warmup)?;
-                floor.stop();
-                Ok(Row::new(&p, report::FLOOR, &o, None))
-            })?);
-            let d = sub_dir(&dir, &format!("{tag}-event"))?;
-            rows.push(attempts(args, &mut bus_n, report::IOX2_EVENT, pattern, || {
-                let mut event = Iox2Pair::start(&exe, false, &d)?;
-                let o = measure(report::IOX2_EVENT, pattern, &mut event, &steps, warmup)?;
-                event.stop();
-                Ok(Row::new(&p, report::IOX2_EVENT, &o, None))
-            })?);
-            let d = sub_dir(&dir, &format!("{tag}-uds"))?;
-            rows.push(attempts(args, &mut bus_n, report::UDS, pattern, || {
-                let mut uds = UdsPair::start(&exe, &d)?;
-                let o = measure(report::UDS, pattern, &mut uds, &steps, warmup)?;
-                uds.stop();
-                Ok(Row::new(&p, report::UDS, &o, None))
-            })?);
-        }
-        for &strategy in &args.strategies {
-            let label = format!("ours/{}", strategy.name());
-            let d = sub_dir(&dir, &format!("{tag}-{}", strategy.name()))?;
-            rows.push(attempts(args, &mut bus_n, &label, pattern, || {
-                let mut ours = Ours::start(&service_bin, &scenario, pattern, strategy, &d)?;
-                let o = measure(&label, pattern, &mut ours, &steps, warmup)?;
-                let status = ours.status_after(monotonic_ns(), Duration::from_millis(2_500));
-                if !ours.stop() {
-                    tracing::warn!("{label}: the service had to be killed");
+        let steps = samples::record(
+            &scenario,
+            pattern.working_rate_hz(),
+            args.warmup + per_round,
+        );
+        let mut acc: Vec<Accumulated> = pipelines.iter().map(|_| Accumulated::default()).collect();
+        for round in 1..=rounds {
+            for (pipeline, acc) in pipelines.iter().zip(acc.iter_mut()) {
+                let d = dir.join(format!(
+                    "{}-{}-{round}",
+                    pattern.to_string().replace(' ', ""),
+                    pipeline.tag()
+                ));
+                create_dir(&d)?;
+                if args.quiet_wait_s > 0 {
+                    quiet::wait_quiet(Duration::from_secs(args.quiet_wait_s));
                 }
-                let counters = status.as_ref().map(ServiceCounters::from);
-                Ok(Row::new(&p, &label, &o, counters))
-            })?);
+                fresh_bus(&mut bus_n);
+                let watch = Watch::start();
+                let result = once(&ctx, *pipeline, pattern, &steps, &d);
+                let seen = watch.finish();
+                let (o, counters) = result?;
+                tracing::info!(
+                    "{pattern} round {round}/{rounds} {:<18} p50 {:>8.1} µs  p99 {:>9.1} µs  lost {}  cpu {:.1} %{}",
+                    pipeline.label(),
+                    o.histogram.value_at_quantile(0.5) as f64 * 1e-3,
+                    o.histogram.value_at_quantile(0.99) as f64 * 1e-3,
+                    o.lost,
+                    o.peer_cpu_percent().unwrap_or(f64::NAN),
+                    if seen.is_empty() { String::new() } else { format!("  (noisy: {})", seen.join(", ")) }
+                );
+                match &mut acc.outcome {
+                    Some(total) => total.merge(&o),
+                    None => acc.outcome = Some(o),
+                }
+                match (&mut acc.counters, counters) {
+                    (Some(total), Some(c)) => total.merge(&c),
+                    (None, c) => acc.counters = c,
+                    (Some(_), None) => {}
+                }
+                acc.disturbed_by.extend(seen);
+            }
+        }
+        for (pipeline, acc) in pipelines.iter().zip(acc) {
+            if let Some(o) = &acc.outcome {
+                let mut row = Row::new(&pattern.to_string(), &pipeline.label(), o, acc.counters);
+                row.disturbed = !acc.disturbed_by.is_empty();
+                row.disturbed_by = acc.disturbed_by;
+                row.disturbed_by.sort();
+                row.disturbed_by.dedup();
+                rows.push(row);
+            }
         }
     }
     let ratios = report::ratios(&rows);
     println!(
-        "ssgc-bench latency: {} · {} CPUs · {} · esg publish → reply receive, µs (HDR)",
-        machine.date_utc, machine.nproc, machine.cpu_model
+        "ssgc-bench latency: {} · {} CPUs · {} · esg publish → reply receive, µs (HDR), {rounds} rounds{}",
+        machine.date_utc,
+        machine.nproc,
+        machine.cpu_model,
+        if args.pin { ", bench on CPU 0, peers on CPU 1" } else { "" }
     );
     println!("{}", report::table(&rows));
     println!("{}", report::ratio_table(&ratios));
-    println!("service's own counters (last status of each run), µs");
+    println!("service's own counters (sum over the rounds; p99 and max the worst round), µs");
     println!("{}", report::counters_table(&rows));
     if let Some(path) = &args.json {
         let json = serde_json::json!({
             "benchmark": "latency",
             "machine": machine,
             "samples_per_pattern": args.samples,
-            "warmup": args.warmup,
+            "rounds": rounds,
+            "pinned": args.pin,
+            "warmup_per_round": args.warmup,
             "scenario": args.scenario,
             "rows": rows,
             "ratios": ratios,
         });
-        let text = serde_json::to_string_pretty(&json)?;
-        std::fs::write(path, text)
+        std::fs::write(path, serde_json::to_string_pretty(&json)?)
             .map_err(BenchError::io(format!("cannot write {}", path.display())))?;
     }
     let _ = std::fs::remove_dir_all(&dir);
+    remove_shm(&format!("ssgcb{}n", std::process::id()));
     Ok(())
+}
+
+/// Removes what iceoryx2 leaves in /dev/shm after a clean exit (a `…global_mgmt` file per
+/// resource prefix) for the prefixes of this run, which are never used again.
+pub fn remove_shm(prefix: &str) {
+    let Ok(dir) = std::fs::read_dir("/dev/shm") else {
+        return;
+    };
+    for entry in dir.flatten() {
+        if entry.file_name().to_string_lossy().starts_with(prefix) {
+            let _ = std::fs::remove_file(entry.path());
+        }
+    }
 }

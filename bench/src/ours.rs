@@ -106,8 +106,10 @@ impl Ours {
         let esg = Input::<EsgSample>::open(&node)?;
         let aiding = Input::<AidingSample>::open(&node)?;
         let attitude_service = ports::open::<_, AttitudeSolution>(&node)?;
-        let attitude =
-            ports::subscriber_with_buffer(&attitude_service, qos::ATTITUDE.subscriber_max_buffer_size)?;
+        let attitude = ports::subscriber_with_buffer(
+            &attitude_service,
+            qos::ATTITUDE.subscriber_max_buffer_size,
+        )?;
         let status_service = ports::open::<_, StatusSample>(&node)?;
         let status = ports::subscriber(&status_service)?;
         let mut service = Peer::spawn(
@@ -151,7 +153,9 @@ impl Ours {
         let start = std::time::Instant::now();
         loop {
             let latest = self.latest_status();
-            if latest.is_some_and(|s| s.publish_mono_ns > after_mono_ns) || start.elapsed() > timeout {
+            if latest.is_some_and(|s| s.publish_mono_ns > after_mono_ns)
+                || start.elapsed() > timeout
+            {
                 return latest;
             }
             std::thread::sleep(Duration::from_millis(10));

@@ -49,6 +49,20 @@ impl From<&StatusSample> for ServiceCounters {
     }
 }
 
+impl ServiceCounters {
+    /// The counters of two service runs: counts added, p50 of the later, p99 and max the worst.
+    pub fn merge(&mut self, later: &ServiceCounters) {
+        self.esg_processed += later.esg_processed;
+        self.deadline_misses += later.deadline_misses;
+        self.step_p50_us = later.step_p50_us;
+        self.update_p50_us = later.update_p50_us;
+        self.step_p99_us = self.step_p99_us.max(later.step_p99_us);
+        self.step_max_us = self.step_max_us.max(later.step_max_us);
+        self.update_p99_us = self.update_p99_us.max(later.update_p99_us);
+        self.update_max_us = self.update_max_us.max(later.update_max_us);
+    }
+}
+
 /// One pipeline in one pattern.
 #[derive(Debug, Clone, Serialize)]
 pub struct Row {
@@ -70,12 +84,19 @@ pub struct Row {
     pub service: Option<ServiceCounters>,
     /// A compiler or stress test ran during the measurement (after every attempt).
     pub disturbed: bool,
+    /// The processes that disturbed it (`pid name (CPU)`).
+    pub disturbed_by: Vec<String>,
     /// 1-minute load average at the end.
     pub loadavg: Option<f64>,
 }
 
 impl Row {
-    pub fn new(pattern: &str, pipeline: &str, o: &Outcome, service: Option<ServiceCounters>) -> Row {
+    pub fn new(
+        pattern: &str,
+        pipeline: &str,
+        o: &Outcome,
+        service: Option<ServiceCounters>,
+    ) -> Row {
         let q = |p: f64| o.histogram.value_at_quantile(p) as f64 * 1e-3;
         Row {
             pattern: pattern.to_string(),
@@ -88,10 +109,11 @@ impl Row {
             p99_us: q(0.99),
             p999_us: q(0.999),
             max_us: o.histogram.max() as f64 * 1e-3,
-            cpu_percent: o.peer_cpu_percent,
+            cpu_percent: o.peer_cpu_percent(),
             wall_s: o.wall_s,
             service,
             disturbed: false,
+            disturbed_by: Vec::new(),
             loadavg: std::fs::read_to_string("/proc/loadavg")
                 .ok()
                 .and_then(|t| t.split_whitespace().next()?.parse().ok()),
@@ -152,7 +174,17 @@ fn opt(v: Option<f64>, digits: usize) -> String {
 pub fn table(rows: &[Row]) -> String {
     let mut out = format!(
         "{:<8} {:<18} {:>8} {:>8} {:>8} {:>8} {:>9} {:>10} {:>7} {:>5} {:>6}\n",
-        "pattern", "pipeline", "p50", "p90", "p99", "p99.9", "max", "samples", "lost", "cpu%", "note"
+        "pattern",
+        "pipeline",
+        "p50",
+        "p90",
+        "p99",
+        "p99.9",
+        "max",
+        "samples",
+        "lost",
+        "cpu%",
+        "note"
     );
     for r in rows {
         out += &format!(
@@ -204,7 +236,16 @@ pub fn ratio_table(ratios: &[Ratio]) -> String {
 pub fn counters_table(rows: &[Row]) -> String {
     let mut out = format!(
         "{:<8} {:<14} {:>9} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8}\n",
-        "pattern", "pipeline", "processed", "misses", "step50", "step99", "stepmax", "upd50", "upd99", "updmax"
+        "pattern",
+        "pipeline",
+        "processed",
+        "misses",
+        "step50",
+        "step99",
+        "stepmax",
+        "upd50",
+        "upd99",
+        "updmax"
     );
     for r in rows {
         if let Some(s) = &r.service {

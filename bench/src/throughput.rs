@@ -117,7 +117,12 @@ pub fn in_process(scenario: &Scenario, hours: f64) -> Result<Vec<Figure>, BenchE
     Ok(vec![
         Figure::new("in-process: simulator + core", hours, steps, combined),
         Figure::new("in-process: simulator alone", hours, steps, sim_s),
-        Figure::new("in-process: core alone (pre-generated chunks)", hours, steps, core_s),
+        Figure::new(
+            "in-process: core alone (pre-generated chunks)",
+            hours,
+            steps,
+            core_s,
+        ),
     ])
 }
 
@@ -140,7 +145,8 @@ fn scenario_with_strategy(
         "{text}\n[service]\nwait_strategy = \"{}\"\n",
         strategy.name()
     );
-    std::fs::write(&copy, text).map_err(BenchError::io(format!("cannot write {}", copy.display())))?;
+    std::fs::write(&copy, text)
+        .map_err(BenchError::io(format!("cannot write {}", copy.display())))?;
     Ok(copy)
 }
 
@@ -154,7 +160,7 @@ pub fn lockstep(
 ) -> Result<Figure, BenchError> {
     let copy = scenario_with_strategy(scenario_path, strategy, dir)?;
     let out = dir.join(format!("experiment-{}", strategy.name()));
-    let prefix = format!("ssgcbt{}{}_", std::process::id(), strategy.name());
+    let prefix = format!("ssgcbt{}s{}_", std::process::id(), strategy.name());
     tracing::info!(
         "lockstep: ssgc experiment --scenario {} --out {} ({})",
         scenario_path.display(),
@@ -194,7 +200,10 @@ pub fn lockstep(
         );
     }
     let mut figure = Figure::new(
-        &format!("lockstep over the bus (ssgc experiment, {})", strategy.name()),
+        &format!(
+            "lockstep over the bus (ssgc experiment, {})",
+            strategy.name()
+        ),
         scenario.time.duration_h,
         scenario.working_steps(),
         run,
@@ -217,7 +226,8 @@ fn table(figures: &[Figure]) -> String {
             f.sim_h_per_wall_s,
             f.times_real_time,
             f.ns_per_step,
-            f.total_wall_s.map_or("-".to_string(), |t| format!("{t:.1}"))
+            f.total_wall_s
+                .map_or("-".to_string(), |t| format!("{t:.1}"))
         );
     }
     out
@@ -239,7 +249,12 @@ pub fn run(args: &ThroughputArgs) -> Result<(), BenchError> {
         }
         for &strategy in &args.strategies {
             let f = lockstep(&ssgc, &args.scenario, &scenario, strategy, &dir)?;
-            tracing::info!("{}: {:.1} s, {:.0}× real time", f.what, f.wall_s, f.times_real_time);
+            tracing::info!(
+                "{}: {:.1} s, {:.0}× real time",
+                f.what,
+                f.wall_s,
+                f.times_real_time
+            );
             figures.push(f);
         }
     }
@@ -264,5 +279,6 @@ pub fn run(args: &ThroughputArgs) -> Result<(), BenchError> {
             .map_err(BenchError::io(format!("cannot write {}", path.display())))?;
     }
     let _ = std::fs::remove_dir_all(&dir);
+    crate::latency::remove_shm(&format!("ssgcbt{}s", std::process::id()));
     Ok(())
 }

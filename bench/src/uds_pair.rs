@@ -79,7 +79,10 @@ fn config() -> impl bincode::config::Config {
 const MAX_FRAME: usize = 256;
 
 /// Encodes `value` as one frame into `buf`; returns the frame's length.
-pub fn encode_frame<T: Encode>(value: &T, buf: &mut [u8; MAX_FRAME + 4]) -> Result<usize, BenchError> {
+pub fn encode_frame<T: Encode>(
+    value: &T,
+    buf: &mut [u8; MAX_FRAME + 4],
+) -> Result<usize, BenchError> {
     let n = bincode::encode_into_slice(value, &mut buf[4..], config())
         .map_err(|e| BenchError::Bus(format!("bincode encode: {e}")))?;
     buf[..4].copy_from_slice(&(n as u32).to_le_bytes());
@@ -127,10 +130,8 @@ impl UdsPair {
     pub fn start(bench_bin: &Path, dir: &Path) -> Result<UdsPair, BenchError> {
         let path = dir.join("relay.sock");
         let _ = std::fs::remove_file(&path);
-        let listener = UnixListener::bind(&path).map_err(BenchError::io(format!(
-            "cannot bind {}",
-            path.display()
-        )))?;
+        let listener = UnixListener::bind(&path)
+            .map_err(BenchError::io(format!("cannot bind {}", path.display())))?;
         listener
             .set_nonblocking(true)
             .map_err(BenchError::io("set_nonblocking"))?;
@@ -215,7 +216,9 @@ impl Transport for UdsPair {
                     None => Ok(None),
                 }
             }
-            Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::Interrupted) => Ok(None),
+            Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::Interrupted) => {
+                Ok(None)
+            }
             Err(e) => Err(BenchError::io("read from the socket")(e)),
         }
     }
