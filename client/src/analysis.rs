@@ -200,7 +200,10 @@ impl QuantitySummary {
             error[i].abs() < 3.0 * sigma[i] && (error[i] - final_error).abs() <= band
         });
         let after: Vec<usize> = rows.iter().copied().filter(|&i| t_s[i] >= 3600.0).collect();
-        let inside = after.iter().filter(|&&i| error[i].abs() <= 3.0 * sigma[i]).count();
+        let inside = after
+            .iter()
+            .filter(|&&i| error[i].abs() <= 3.0 * sigma[i])
+            .count();
         Some(QuantitySummary {
             unit,
             final_error,

@@ -185,7 +185,11 @@ fn write_covariance(est: &Estimator, path: &Path) -> Result<(), InProcessError> 
     let n = ssgc_service::core::state::N;
     let sigma: Vec<f64> = (0..n).map(|i| p[(i, i)].max(0.0).sqrt()).collect();
     let corr: Vec<Vec<f64>> = (0..n)
-        .map(|i| (0..n).map(|j| p[(i, j)] / (sigma[i] * sigma[j]).max(1e-300)).collect())
+        .map(|i| {
+            (0..n)
+                .map(|j| p[(i, j)] / (sigma[i] * sigma[j]).max(1e-300))
+                .collect()
+        })
         .collect();
     let doc = serde_json::json!({
         "states": ssgc_service::core::state::STATE_NAMES,

@@ -34,8 +34,13 @@ fn two_hour_correction_experiment_shows_the_compass_effect() {
     let a = &summary["analysis"];
     let h = &a["heading"];
     println!("2 h smoke experiment in {elapsed:?}: {h}");
-    let within_5 = h["within_5arcmin_after_h"].as_f64().expect("never within 5′");
-    assert!(within_5 < 1.5, "10-min mean within 5′ only after {within_5} h");
+    let within_5 = h["within_5arcmin_after_h"]
+        .as_f64()
+        .expect("never within 5′");
+    assert!(
+        within_5 < 1.5,
+        "10-min mean within 5′ only after {within_5} h"
+    );
     let rms = h["rms_last_40pct_arcmin"].as_f64().unwrap();
     assert!(rms < 1.5, "per-sample RMS over the last 40 % {rms}′");
     let nis = a["mean_nis_correction"].as_f64().unwrap();

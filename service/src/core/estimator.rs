@@ -627,7 +627,11 @@ impl<M: DriftModel> Estimator<M> {
         let sr = self.tuning.roll_pitch_sigma * gain;
         let mut v = self.cov.output_variance(grad);
         v += s.by_pickoff.iter().map(|g| (g * sp).powi(2)).sum::<f64>();
-        v += s.by_roll_pitch.iter().map(|g| (g * sr).powi(2)).sum::<f64>();
+        v += s
+            .by_roll_pitch
+            .iter()
+            .map(|g| (g * sr).powi(2))
+            .sum::<f64>();
         v.max(0.0).sqrt()
     }
 
