@@ -9,13 +9,14 @@
 #   bash bench/run-load.sh            # from the workspace, after `cargo build --release`
 #   DURATION_S=60 STRATEGY=hybrid OUT=/tmp/load bash bench/run-load.sh
 #   RT=1 bash bench/run-load.sh       # the pipeline and the listener under SCHED_FIFO 50 (chrt)
+#   BIN=/path/to/binaries bash bench/run-load.sh   # default target/release
 set -euo pipefail
 
 cd "$(dirname "$0")/.."
 DURATION_S=${DURATION_S:-600}
 STRATEGY=${STRATEGY:-event}
 RT=${RT:-0}
-BIN=target/release
+BIN=${BIN:-target/release}
 PRIO=()
 [[ $RT == 1 ]] && PRIO=(chrt -f 50)
 OUT=${OUT:-/tmp/ssgc-load-$$}
@@ -38,6 +39,8 @@ cleanup() {
     [[ -n $LISTEN ]] && kill "$LISTEN" 2>/dev/null || true
     [[ -n $UP ]] && kill -INT "$UP" 2>/dev/null && wait "$UP" 2>/dev/null || true
     [[ -n $STRESS ]] && kill "$STRESS" 2>/dev/null && wait "$STRESS" 2>/dev/null || true
+    # iceoryx2 leaves a management file per resource prefix; this prefix is never used again.
+    rm -f /dev/shm/"$SSGC_IOX2_PREFIX"* 2>/dev/null || true
 }
 trap cleanup EXIT INT TERM
 

@@ -120,6 +120,8 @@ pub fn run(args: &LatencyArgs) -> Result<(), BenchError> {
         return Err(BenchError::MissingBinary { path: service_bin });
     }
     let scenario = Scenario::load(&args.scenario)?;
+    // Before pinning: `available_parallelism` counts only the CPUs of the affinity mask.
+    let machine = Machine::here();
     if args.pin {
         crate::peer::pin(0, 1)?;
     }
@@ -131,7 +133,6 @@ pub fn run(args: &LatencyArgs) -> Result<(), BenchError> {
         scenario: &scenario,
         warmup: args.warmup,
     };
-    let machine = Machine::here();
     let mut pipelines = Vec::new();
     if args.baselines {
         pipelines.extend([Pipeline::Floor, Pipeline::Iox2Event, Pipeline::Uds]);
