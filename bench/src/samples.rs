@@ -2,10 +2,9 @@
 //! (so that its cost stays out of the measurement), mapped to bus payloads as `ssgc-sim` does
 //! (sensors-sim/src/publish.rs), numbered from 0.
 
-use bus_schema::{wrap_two_pi, AidingSample, EsgSample};
-use esg_model::earth::wrap_pi;
+use bus_schema::{AidingSample, EsgSample};
+pub use sensors_sim::payloads::{aiding_sample, esg_sample};
 use sensors_sim::scenario::Scenario;
-use sensors_sim::sensors::{AidingReading, EsgReading, HeadingKind};
 use sensors_sim::simulator::Simulator;
 
 /// One working step: the aiding (at the measurement rate) is published before the ESG sample.
@@ -39,41 +38,6 @@ pub fn record(scenario: &Scenario, working_rate_hz: f64, n: u64) -> Vec<Step> {
             }),
         })
         .collect()
-}
-
-/// The ESG payload of a reading (as `ssgc-sim`).
-pub fn esg_sample(r: &EsgReading) -> EsgSample {
-    EsgSample {
-        t_ns: r.t_ns,
-        h1_pickoff: r.h1_pickoff.to_array(),
-        case_angle_rad: wrap_two_pi(r.case_angle),
-        mount_azimuth_rad: wrap_two_pi(r.mount_azimuth),
-        mount_tilt_rad: r.mount_tilt,
-        roll_rad: wrap_pi(r.roll),
-        pitch_rad: r.pitch,
-        specific_force_mps2: r.specific_force.to_array(),
-        ..EsgSample::default()
-    }
-}
-
-/// The aiding payload of a reading (as `ssgc-sim`).
-pub fn aiding_sample(r: &AidingReading) -> AidingSample {
-    let heading_flag = match r.heading_kind {
-        HeadingKind::Reference => AidingSample::REF_HEADING_VALID,
-        HeadingKind::Coarse => AidingSample::COARSE_HEADING_VALID,
-        HeadingKind::Unavailable => 0,
-    };
-    AidingSample {
-        t_ns: r.t_ns,
-        lat_rad: r.lat,
-        lon_rad: wrap_pi(r.lon),
-        height_m: r.height,
-        position_sigma_m: r.position_sigma_m,
-        ref_heading_rad: wrap_two_pi(r.heading),
-        ref_heading_sigma_rad: r.heading_sigma,
-        flags: AidingSample::POSITION_VALID | heading_flag,
-        ..AidingSample::default()
-    }
 }
 
 #[cfg(test)]
