@@ -9,6 +9,7 @@
 //! ssgc up [--scenario FILE.toml] [--speed N]
 //! ssgc experiment --scenario FILE.toml --out DIR [--speed max]
 //! ssgc analyze --scenario FILE.toml --out DIR  (summary.json and figures again)
+//! ssgc montecarlo --scenario FILE.toml --runs N --out DIR [--threads T]
 //! ```
 
 use std::path::PathBuf;
@@ -76,6 +77,36 @@ pub enum Command {
         /// Overrides the scenario's seed.
         #[arg(long)]
         seed: Option<u64>,
+    },
+    /// N in-process runs (seeds first-seed …): error statistics, NEES and ±3σ containment.
+    Montecarlo {
+        /// Scenario file.
+        #[arg(long, value_name = "FILE.toml")]
+        scenario: PathBuf,
+        /// Number of runs.
+        #[arg(long, default_value_t = 50)]
+        runs: u64,
+        /// Output directory (created if needed).
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+        /// Worker threads (default: the available cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Seed of the first run.
+        #[arg(long, default_value_t = 1)]
+        first_seed: u64,
+        /// Epoch grid of the statistics, s.
+        #[arg(long, default_value_t = 60.0)]
+        epoch_s: f64,
+        /// Hours at the start left out of the NEES shares, containment and RMS.
+        #[arg(long, default_value_t = 1.0)]
+        skip_h: f64,
+        /// Overrides the scenario's duration, h.
+        #[arg(long)]
+        duration_h: Option<f64>,
+        /// A-priori errors drawn per run from the filter's prior, or the scenario's own.
+        #[arg(long, value_enum, default_value_t = crate::montecarlo::InitialErrors::Drawn)]
+        initial_errors: crate::montecarlo::InitialErrors,
     },
     /// Redo summary.json and the figures from an experiment's truth.csv and estimate.csv.
     Analyze {

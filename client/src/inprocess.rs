@@ -12,8 +12,9 @@ use indicatif::{ProgressBar, ProgressStyle};
 use sensors_sim::payloads::{aiding_sample, esg_sample};
 use sensors_sim::scenario::Scenario;
 use sensors_sim::simulator::Simulator;
+use sensors_sim::truth::TruthEpoch;
 use sensors_sim::truth_file::{TruthFile, TruthFileError};
-use ssgc_service::core::estimator::{Estimator, StepError};
+use ssgc_service::core::estimator::{Estimator, StepError, StepOutput};
 use ssgc_service::files::{Calibration, CalibrationError, ServiceConfig};
 use ssgc_service::shell::convert::{aiding_input, esg_input};
 use ssgc_service::shell::estimate_csv::{EstimateCsv, EstimateCsvError, EstimateRow};
@@ -69,16 +70,49 @@ pub struct InProcessFacts {
     pub wall: Duration,
 }
 
-/// Runs `scenario` with the service settings `config` and a-priori `calibration`; writes
-/// `truth.csv`, `estimate.csv` and the final `calibration.toml` into `out`.
-pub fn run(
+/// One working step as the observer of [`drive`] sees it, after the core has processed it.
+pub struct StepView<'a> {
+    /// Working-step index, 0 at the scenario epoch.
+    pub index: u64,
+    /// Sample time, s since the first ESG sample.
+    pub t_s: f64,
+    /// Sample time, UTC ns.
+    pub t_ns: u64,
+    /// The truth at this step (evaluation only: the core never sees it).
+    pub truth: &'a TruthEpoch,
+    /// The core after the step.
+    pub estimator: &'a Estimator,
+    /// What the step returned.
+    pub result: &'a Result<StepOutput, StepError>,
+    /// An aiding message came with this step (a measurement instant, a truth row).
+    pub aiding: bool,
+}
+
+/// The end of a [`drive`].
+pub struct Driven {
+    /// The core after the last step.
+    pub estimator: Estimator,
+    /// Working steps processed.
+    pub processed: u64,
+    /// Time of the last sample, UTC ns.
+    pub last_t_ns: u64,
+}
+
+/// Steps between two calls of the progress callback of [`drive`] (6 min at 100 Hz).
+pub const PROGRESS_EVERY: u64 = 36_000;
+
+/// The simulator feeding the core with the service settings `config` and a-priori
+/// `calibration`, through the same payload mappings, validation, conversions and timed mode
+/// switch as the two processes; `observe` sees every step, `progress` gets the step index
+/// every [`PROGRESS_EVERY`] steps. Stops with [`InProcessError::Stopped`] on SIGINT/SIGTERM
+/// (when [`crate::signals::install`] was called).
+pub fn drive(
     scenario: &Scenario,
     config: &ServiceConfig,
     calibration: &Calibration,
-    out: &Path,
-    progress: bool,
-) -> Result<InProcessFacts, InProcessError> {
-    let started = Instant::now();
+    mut observe: impl FnMut(&StepView) -> Result<(), InProcessError>,
+    mut progress: impl FnMut(u64),
+) -> Result<Driven, InProcessError> {
     let mut est = Estimator::with_model(
         HarmonicDriftModel,
         prior_from_calibration(calibration),
@@ -87,34 +121,21 @@ pub fn run(
     est.set_tuning(filter_tuning(config));
     est.set_measurement_period_ns(config.measurement_period_ns());
     let mut modes = Modes::new(config.filter.switch_to_correction_at_s);
-    let mut truth = TruthFile::create(&out.join("truth.csv"))?;
-    let mut estimate = EstimateCsv::create(&out.join("estimate.csv"), 0)?;
-    let sim = Simulator::new(scenario);
-    let total = sim.working_steps();
-    let bar = progress.then(|| {
-        let bar = ProgressBar::new(total);
-        bar.set_style(
-            ProgressStyle::with_template("{bar:40} {percent:>3}% simulated {msg} eta {eta}")
-                .unwrap_or_else(|_| ProgressStyle::default_bar()),
-        );
-        bar
-    });
     let mut first_t_ns = None;
     let mut processed = 0u64;
     let mut last_t_ns = 0;
-    for (i, step) in sim.enumerate() {
+    for (i, step) in Simulator::new(scenario).enumerate() {
         let i = i as u64;
         let invalid = |e: bus_schema::ValidationError| InProcessError::Invalid {
             step: i,
             message: e.to_string(),
         };
-        let mut aiding_due = false;
+        let mut aiding = false;
         if let Some(a) = &step.aiding {
             let sample = aiding_sample(a);
             sample.validate().map_err(invalid)?;
             est.aiding(&aiding_input(&sample));
-            aiding_due = true;
-            truth.write(&step.truth)?;
+            aiding = true;
         }
         let sample = esg_sample(&step.esg);
         sample.validate().map_err(invalid)?;
@@ -126,47 +147,98 @@ pub fn run(
         last_t_ns = sample.t_ns;
         let t_s = elapsed_ns as f64 * 1e-9;
         modes.observe(est.mode(), t_s);
-        if aiding_due && !matches!(result, Err(StepError::TimeNotIncreasing { .. })) {
-            let snapshot = est.snapshot();
-            let out = result.as_ref().ok();
-            estimate.write(&EstimateRow {
-                t_s,
-                t_ns: sample.t_ns,
-                mode: est.mode().code(),
-                heading: out.map_or(f64::NAN, |o| o.heading),
-                heading_sigma: out.map_or(f64::NAN, |o| o.heading_sigma),
-                snapshot: &snapshot,
-            })?;
-        }
+        observe(&StepView {
+            index: i,
+            t_s,
+            t_ns: sample.t_ns,
+            truth: &step.truth,
+            estimator: &est,
+            result: &result,
+            aiding,
+        })?;
         if i.is_multiple_of(1000) && crate::signals::requested() {
-            truth.flush()?;
-            estimate.flush()?;
             return Err(InProcessError::Stopped {
                 signal: crate::signals::received_name().unwrap_or("a signal"),
                 steps: processed,
             });
         }
-        if let Some(bar) = &bar {
-            if i.is_multiple_of(36_000) {
-                bar.set_position(i);
-                bar.set_message(format!(
-                    "{:.1} h",
-                    i as f64 * scenario.working_period_ns() as f64 * 1e-9 / 3600.0
-                ));
-            }
+        if i.is_multiple_of(PROGRESS_EVERY) {
+            progress(i);
         }
     }
+    Ok(Driven {
+        estimator: est,
+        processed,
+        last_t_ns,
+    })
+}
+
+/// Runs `scenario` with the service settings `config` and a-priori `calibration`; writes
+/// `truth.csv`, `estimate.csv` and the final `calibration.toml` into `out`.
+pub fn run(
+    scenario: &Scenario,
+    config: &ServiceConfig,
+    calibration: &Calibration,
+    out: &Path,
+    progress: bool,
+) -> Result<InProcessFacts, InProcessError> {
+    let started = Instant::now();
+    let mut truth = TruthFile::create(&out.join("truth.csv"))?;
+    let mut estimate = EstimateCsv::create(&out.join("estimate.csv"), 0)?;
+    let total = scenario.working_steps();
+    let bar = progress.then(|| {
+        let bar = ProgressBar::new(total);
+        bar.set_style(
+            ProgressStyle::with_template("{bar:40} {percent:>3}% simulated {msg} eta {eta}")
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        bar
+    });
+    let write_rows = |v: &StepView| {
+        if !v.aiding {
+            return Ok(());
+        }
+        truth.write(v.truth)?;
+        if !matches!(v.result, Err(StepError::TimeNotIncreasing { .. })) {
+            let snapshot = v.estimator.snapshot();
+            let out = v.result.as_ref().ok();
+            estimate.write(&EstimateRow {
+                t_s: v.t_s,
+                t_ns: v.t_ns,
+                mode: v.estimator.mode().code(),
+                heading: out.map_or(f64::NAN, |o| o.heading),
+                heading_sigma: out.map_or(f64::NAN, |o| o.heading_sigma),
+                snapshot: &snapshot,
+            })?;
+        }
+        Ok(())
+    };
+    let show = |i: u64| {
+        if let Some(bar) = &bar {
+            bar.set_position(i);
+            bar.set_message(format!(
+                "{:.1} h",
+                i as f64 * scenario.working_period_ns() as f64 * 1e-9 / 3600.0
+            ));
+        }
+    };
+    let driven = drive(scenario, config, calibration, write_rows, show);
+    // The files hold the run so far, also when it was stopped.
+    truth.flush()?;
+    estimate.flush()?;
+    let driven = driven?;
     if let Some(bar) = bar {
         bar.finish_and_clear();
     }
-    truth.flush()?;
-    estimate.flush()?;
-    let final_calibration =
-        calibration_from_snapshot(&est.snapshot(), last_t_ns, "ssgc experiment --in-process");
+    let final_calibration = calibration_from_snapshot(
+        &driven.estimator.snapshot(),
+        driven.last_t_ns,
+        "ssgc experiment --in-process",
+    );
     final_calibration.save(out.join("calibration.toml"))?;
-    write_covariance(&est, &out.join("final_covariance.json"))?;
+    write_covariance(&driven.estimator, &out.join("final_covariance.json"))?;
     Ok(InProcessFacts {
-        processed,
+        processed: driven.processed,
         wall: started.elapsed(),
     })
 }

@@ -28,6 +28,7 @@ pub mod format;
 pub mod heading;
 pub mod inprocess;
 pub mod launch;
+pub mod montecarlo;
 pub mod plots;
 pub mod service_inputs;
 pub mod signals;

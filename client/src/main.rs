@@ -8,7 +8,7 @@ use bus_schema::{ControlCommand, Mode};
 use clap::Parser as _;
 use ssgc_client::cli::{Cli, Command, ModeArg};
 use ssgc_client::exit::{self, Failure};
-use ssgc_client::{control, experiment, heading, status, up, watch};
+use ssgc_client::{control, experiment, heading, montecarlo, status, up, watch};
 
 fn finish<E: Failure>(result: Result<u8, E>) -> ExitCode {
     match result {
@@ -75,6 +75,30 @@ fn main() -> ExitCode {
             in_process,
             seed,
         } => finish(experiment::run(&scenario, &out, &speed, in_process, seed)),
+        Command::Montecarlo {
+            scenario,
+            runs,
+            out,
+            threads,
+            first_seed,
+            epoch_s,
+            skip_h,
+            duration_h,
+            initial_errors,
+        } => {
+            let defaults = montecarlo::Options::default();
+            let options = montecarlo::Options {
+                runs,
+                first_seed,
+                threads: threads.unwrap_or(defaults.threads),
+                grid_s: epoch_s,
+                skip_h,
+                duration_h,
+                initial_errors,
+                progress: std::io::stderr().is_terminal(),
+            };
+            finish(montecarlo::run(&scenario, &out, &options))
+        }
         Command::Analyze { scenario, out } => {
             finish(experiment::run_analysis_only(&scenario, &out))
         }

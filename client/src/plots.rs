@@ -24,7 +24,7 @@ use crate::analysis::{trailing_mean, Joined, MEAN_WINDOW_S};
 /// Buckets of the envelope of one series.
 pub const MAX_POINTS: usize = 2_000;
 /// Font family name the plots use (registered by [`register_font`]).
-const FONT: &str = "sans-serif";
+pub(crate) const FONT: &str = "sans-serif";
 const WIDTH: u32 = 1200;
 const PANEL_HEIGHT: u32 = 360;
 
@@ -57,7 +57,7 @@ pub struct Panel<'a> {
 }
 
 /// Registers the embedded font once.
-fn register_font() {
+pub(crate) fn register_font() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
         if plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular()).is_err()
