@@ -15,6 +15,7 @@
 //! | [`service_inputs`] | scenario → calibration file and service config |
 //! | [`up`], [`experiment`] | the two run commands |
 //! | [`columns`], [`analysis`], [`plots`] | CSV columns, the evaluation, the figures |
+//! | [`inprocess`], [`montecarlo`] | simulator + core in one process; N seeded runs, NEES and containment |
 
 pub mod analysis;
 pub mod bus;

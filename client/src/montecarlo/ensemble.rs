@@ -123,6 +123,8 @@ pub fn display_unit(state: usize) -> &'static str {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RunSummary {
     pub seed: u64,
+    /// Heading error at the first epoch (the coarse or reference start), arcmin.
+    pub initial_heading_error_arcmin: f64,
     /// RMS of the 1 Hz heading error after the skipped start, arcmin.
     pub heading_rms_arcmin: f64,
     /// RMS over the last 40 % of the run, arcmin.
@@ -198,6 +200,10 @@ impl Ensemble {
         let share = |a: u64, b: u64| a as f64 / b as f64;
         self.runs.push(RunSummary {
             seed: r.seed,
+            initial_heading_error_arcmin: r
+                .epochs
+                .first()
+                .map_or(f64::NAN, |e| e.heading_error * ARCMIN_PER_RAD),
             heading_rms_arcmin: (r.heading_sq_sum / r.counted as f64).sqrt() * ARCMIN_PER_RAD,
             steady_heading_rms_arcmin: (r.steady_sq_sum / r.steady_counted as f64).sqrt()
                 * ARCMIN_PER_RAD,

@@ -4,7 +4,7 @@
 //! - `heading_runs.png`: the heading error of every run on the epoch grid with the ±3σ envelope
 //!   of the mean filter σ; the whole run, and from the start of the evaluation on.
 //! - `nees.png`: the average NEES of the heading, the full state and the informed subspace,
-//!   each divided by its dof, against the 95 % band.
+//!   each divided by its dof, against the 95 % band, on a log scale.
 
 use std::path::Path;
 
@@ -158,14 +158,16 @@ pub fn nees(rows: &[EpochRow], skip_h: f64, path: &Path) -> Result<(), PlotError
         let (Some(first), Some(last)) = (series.first(), series.last()) else {
             continue;
         };
-        let upper = series.iter().map(|s| s.3).fold(0.0, f64::max);
-        let y1 = (series.iter().map(|s| s.1).fold(0.0, f64::max)).min(4.0 * upper) * 1.05;
-        let y1 = y1.max(upper * 1.2);
+        // Log scale: a NEES far outside its band stays on the chart.
+        let finite = |v: &f64| v.is_finite() && *v > 0.0;
+        let values = series.iter().flat_map(|s| [s.1, s.2, s.3]).filter(finite);
+        let (lo, hi) = values.fold((f64::MAX, f64::MIN), |(a, b), v| (a.min(v), b.max(v)));
+        let (y0, y1) = ((lo * 0.8).max(1e-4), (hi * 1.25).min(1e6).max(lo * 2.0));
         let mut chart = ChartBuilder::on(area)
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(80)
-            .build_cartesian_2d(first.0..last.0.max(first.0 + 1e-6), 0.0..y1)
+            .build_cartesian_2d(first.0..last.0.max(first.0 + 1e-6), (y0..y1).log_scale())
             .map_err(|e| fail(&e))?;
         chart
             .configure_mesh()
@@ -177,7 +179,7 @@ pub fn nees(rows: &[EpochRow], skip_h: f64, path: &Path) -> Result<(), PlotError
             .map_err(|e| fail(&e))?;
         chart
             .draw_series(LineSeries::new(
-                series.iter().map(|s| (s.0, s.1.min(y1))),
+                series.iter().map(|s| (s.0, s.1.clamp(y0, y1))),
                 &BLUE,
             ))
             .map_err(|e| fail(&e))?
