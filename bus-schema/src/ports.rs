@@ -187,6 +187,17 @@ pub enum OpenError {
     },
 }
 
+/// Installs iceoryx2's signal capture now (SIGINT, SIGTERM and the other non-fatal signals
+/// are recorded instead of killing the process); true if SIGINT or SIGTERM is already pending.
+///
+/// iceoryx2 installs it lazily, at the first shared-memory creation or wait: a SIGTERM before
+/// that takes the default action (killed, no shutdown work). A process calls this first thing
+/// in `main`; the later `Node::wait` / WaitSet report the signal as `TerminationRequest`.
+/// Reading the pending state clears it, hence the return value.
+pub fn capture_termination_signals() -> bool {
+    iceoryx2_bb_posix::signal::SignalHandler::termination_requested()
+}
+
 /// Sets the iceoryx2 log level from `IOX2_LOG_LEVEL`, else to `Error`, so that warnings such as
 /// "No config file was loaded" stay quiet by default. Runs once per process; [`node`] calls it.
 pub fn init_logging() {

@@ -83,6 +83,17 @@ pub fn client_node() -> Result<Node<ipc::Service>, OpenError> {
     ports::node("ssgc-client")
 }
 
+/// Removes what dead processes left on the bus: a SIGKILLed service's ports stay registered
+/// until some process cleans its node, and until then its publisher still counts.
+pub fn remove_dead_nodes(node: &Node<ipc::Service>) {
+    let _ = Node::<ipc::Service>::list(node.config(), |state| {
+        if let NodeState::Dead(view) = state {
+            let _ = view.try_remove_stale_resources();
+        }
+        CallbackProgression::Continue
+    });
+}
+
 /// A subscriber on an existing latest-value topic, with the whole history requested.
 pub struct Feed<T: Topic> {
     service: PubSubService<ipc::Service, T>,

@@ -1,13 +1,15 @@
 //! `ssgc watch`: one line per attitude received, at most [`MAX_LINES_PER_S`] a second (the
 //! 100 Hz stream is decimated to the latest sample), until Ctrl-C (exit 0) or until nothing has
-//! arrived for [`GONE_AFTER`] (one line, exit 2).
+//! arrived for [`GONE_AFTER`] (one line, exit 2). A service whose process died (SIGKILL) is
+//! noticed sooner: after 200 ms of silence the watch cleans dead nodes and exits 2 when
+//! `ssgc/attitude` is left without a publisher.
 
 use std::io::Write as _;
 use std::time::{Duration, Instant};
 
 use bus_schema::AttitudeSolution;
 
-use crate::bus::{client_node, BusError, Feed, POLL_PAUSE};
+use crate::bus::{client_node, remove_dead_nodes, BusError, Feed, POLL_PAUSE};
 use crate::exit;
 use crate::format::{attitude_line, utc_centis};
 use crate::signals::{self, SignalError};
@@ -16,6 +18,9 @@ use crate::signals::{self, SignalError};
 pub const MAX_LINES_PER_S: u32 = 5;
 /// Silence after which the service counts as gone.
 pub const GONE_AFTER: Duration = Duration::from_secs(2);
+/// Silence after which the watch looks whether the service's process is still alive (it
+/// publishes at 100 Hz, and every 2 working periods during an outage of its input).
+const CHECK_ALIVE_AFTER: Duration = Duration::from_millis(200);
 
 /// Why `ssgc watch` stopped with an error.
 #[derive(Debug, thiserror::Error)]
@@ -51,6 +56,7 @@ pub fn run() -> Result<u8, WatchError> {
     let feed = Feed::<AttitudeSolution>::open(&node)?;
     let period = Duration::from_secs(1) / MAX_LINES_PER_S;
     let mut last_sample = Instant::now();
+    let mut last_alive_check = Instant::now();
     let mut last_line: Option<Instant> = None;
     let mut pending: Option<AttitudeSolution> = None;
     let mut stdout = std::io::stdout();
@@ -63,6 +69,18 @@ pub fn run() -> Result<u8, WatchError> {
             return Err(WatchError::Gone {
                 seconds: GONE_AFTER.as_secs(),
             });
+        }
+        if last_sample.elapsed() >= CHECK_ALIVE_AFTER
+            && last_alive_check.elapsed() >= CHECK_ALIVE_AFTER
+        {
+            // A killed service: its node is dead; cleaned, its publisher is gone.
+            remove_dead_nodes(&node);
+            last_alive_check = Instant::now();
+            if feed.publishers() == 0 {
+                return Err(WatchError::Bus(BusError::NoPublisher {
+                    service: bus_schema::qos::ATTITUDE_SERVICE,
+                }));
+            }
         }
         if last_line.is_none_or(|t| t.elapsed() >= period) {
             if let Some(s) = pending.take() {

@@ -1,6 +1,7 @@
 //! The command line of `ssgc-sim` (ARCHITECTURE.md, *contract*):
 //! `ssgc-sim --scenario FILE.toml [--speed 1|N|max] [--seed N] [--truth-csv PATH]`, plus
-//! `--max-steps N` to cut a run short (tests, benchmarks).
+//! `--max-steps N` to cut a run short (tests, benchmarks) and `--time-jump-at S:OFFSET` to
+//! inject a jump of its clock (reliability tests).
 //!
 //! ```text
 //! ssgc-sim --scenario scenarios/default.toml                 # real time
@@ -43,6 +44,32 @@ impl std::fmt::Display for Speed {
     }
 }
 
+/// `--time-jump-at S:OFFSET`: the simulator's clock jumps by `offset_s` at the first step at
+/// or after `at_s` seconds of its clock (since the scenario epoch).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TimeJump {
+    /// When, s of the simulator's clock.
+    pub at_s: f64,
+    /// By how much, s (negative: backwards).
+    pub offset_s: f64,
+}
+
+impl TimeJump {
+    /// Parses `S:OFFSET`, e.g. `3:+2`, `3:-2.5`.
+    pub fn parse(text: &str) -> Result<TimeJump, String> {
+        let bad = || format!("expected S:OFFSET in seconds (e.g. 3:+2 or 3:-2), got {text:?}");
+        let (at, offset) = text.split_once(':').ok_or_else(bad)?;
+        let at_s: f64 = at.trim().parse().map_err(|_| bad())?;
+        let offset_s: f64 = offset.trim().parse().map_err(|_| bad())?;
+        if !(at_s.is_finite() && at_s >= 0.0 && offset_s.is_finite() && offset_s != 0.0) {
+            return Err(format!(
+                "S must be ≥ 0 and OFFSET finite and not 0, got {text:?}"
+            ));
+        }
+        Ok(TimeJump { at_s, offset_s })
+    }
+}
+
 /// `ssgc-sim`: publishes the simulated ESG, aiding and truth of a scenario on the SSGC bus.
 #[derive(Debug, Parser)]
 #[command(name = "ssgc-sim", version)]
@@ -62,6 +89,13 @@ pub struct Cli {
     /// Stops after this many working steps (default: the whole scenario).
     #[arg(long, value_name = "N")]
     pub max_steps: Option<u64>,
+    /// Fault injection: at the first step at or after S seconds of the simulator's clock, the
+    /// clock and the simulated world with it jump by OFFSET seconds (forward: OFFSET of the
+    /// world passes unpublished; backward: the world is recomputed at the earlier time, as a
+    /// restarted producer would start again). `seq` goes on without a gap; the pacing (wall
+    /// clock) is not affected. Repeatable; each jump fires once.
+    #[arg(long, value_name = "S:OFFSET", value_parser = TimeJump::parse, action = clap::ArgAction::Append, allow_hyphen_values = true)]
+    pub time_jump_at: Vec<TimeJump>,
 }
 
 /// What to do after a failed parse.
@@ -116,6 +150,33 @@ mod tests {
         for bad in ["0", "-1", "inf", "NaN", "fast", ""] {
             assert!(Speed::parse(bad).is_err(), "{bad}");
         }
+    }
+
+    #[test]
+    fn time_jumps_parse() {
+        assert_eq!(
+            TimeJump::parse("3:+2"),
+            Ok(TimeJump {
+                at_s: 3.0,
+                offset_s: 2.0
+            })
+        );
+        assert_eq!(TimeJump::parse("0.5:-1.5").map(|j| j.offset_s), Ok(-1.5));
+        for bad in ["3", "3:0", "-1:2", "a:2", "3:inf", "3:", ":2"] {
+            assert!(TimeJump::parse(bad).is_err(), "{bad}");
+        }
+        let cli = Cli::try_parse_from([
+            "ssgc-sim",
+            "--scenario",
+            "s.toml",
+            "--time-jump-at",
+            "3:-2",
+            "--time-jump-at",
+            "6:+2",
+        ])
+        .unwrap();
+        assert_eq!(cli.time_jump_at.len(), 2);
+        assert_eq!(cli.time_jump_at[0].offset_s, -2.0);
     }
 
     #[test]

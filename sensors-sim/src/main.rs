@@ -20,12 +20,11 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use bus_schema::ports::OpenError;
-use iceoryx2::prelude::*;
 use sensors_sim::scenario::{Scenario, ScenarioError};
 use sensors_sim::simulator::{SimStep, Simulator};
 use tracing::{debug, info, warn};
 
-use crate::cli::{Cli, ParseOutcome, Speed};
+use crate::cli::{Cli, ParseOutcome, Speed, TimeJump};
 use crate::pacing::{Lateness, Pacer};
 use crate::publish::{Bus, PublishError};
 use sensors_sim::payloads::{aiding_sample, esg_sample, truth_sample};
@@ -94,6 +93,11 @@ impl RunError {
 }
 
 fn main() -> ExitCode {
+    // First: a SIGINT/SIGTERM during start-up then stops the run cleanly instead of killing it.
+    if let Err(e) = install_stop_handler() {
+        eprintln!("ssgc-sim: {e}");
+        return ExitCode::from(1);
+    }
     let cli = match Cli::from_args() {
         Ok(cli) => cli,
         Err(ParseOutcome::Print(text)) => {
@@ -189,7 +193,9 @@ fn run(
     mut truth_file: Option<&mut TruthFile>,
 ) -> Result<Summary, RunError> {
     let mut bus = Bus::open(NODE_NAME, &STOP)?;
-    install_stop_handler(bus.node())?;
+    if STOP.load(Ordering::Relaxed) {
+        warn!("a stop signal arrived during start-up");
+    }
     let period_ns = scenario.working_period_ns();
     let steps = scenario
         .working_steps()
@@ -222,8 +228,10 @@ fn run(
     };
     let progress_every = (PROGRESS_EVERY_S * 1_000_000_000 / period_ns).max(1);
     let mut sim = Simulator::new(scenario);
+    let mut jumps = cli.time_jump_at.clone();
     let wall_start = Instant::now();
     for k in 0..steps {
+        jump_if_due(&mut sim, &mut jumps, scenario);
         let Some(step) = sim.next_step() else { break };
         let paced = pacer.map(|p| {
             let deadline = p.deadline_ns(k);
@@ -272,6 +280,38 @@ fn run(
         info!("stop requested (SIGINT/SIGTERM)");
     }
     Ok(summary)
+}
+
+/// `--time-jump-at`: applies (and removes) the first jump due at the simulator's next step.
+/// Forward, the world runs on unpublished; backward, it is recomputed from the scenario start
+/// up to the earlier time (the simulator is deterministic, so that is the world it was).
+fn jump_if_due(sim: &mut Simulator, jumps: &mut Vec<TimeJump>, scenario: &Scenario) {
+    let period_s = scenario.working_period_ns() as f64 * 1e-9;
+    let now_s = sim.steps_done() as f64 * period_s;
+    let Some(i) = jumps.iter().position(|j| now_s >= j.at_s - 0.5 * period_s) else {
+        return;
+    };
+    let jump = jumps.remove(i);
+    let steps = (jump.offset_s.abs() / period_s).round() as u64;
+    if jump.offset_s > 0.0 {
+        for _ in 0..steps {
+            if sim.next_step().is_none() {
+                break;
+            }
+        }
+    } else {
+        let target = sim.steps_done().saturating_sub(steps);
+        *sim = Simulator::new(scenario);
+        for _ in 0..target {
+            sim.next_step();
+        }
+    }
+    info!(
+        "clock jump (--time-jump-at {}:{:+}): t = {now_s:.2} s -> {:.2} s",
+        jump.at_s,
+        jump.offset_s,
+        sim.steps_done() as f64 * period_s
+    );
 }
 
 /// `--speed max`: waits until ssgc/esg and ssgc/aiding have a subscriber, [`SUBSCRIBER_WAIT`]
@@ -339,14 +379,14 @@ extern "C" fn on_stop_signal(_signal: libc::c_int) {
     STOP.store(true, Ordering::Relaxed);
 }
 
-/// Installs the SIGINT/SIGTERM handler that sets [`STOP`].
+/// Installs the SIGINT/SIGTERM handler that sets [`STOP`], first thing in `main`.
 ///
 /// iceoryx2 registers its own handlers for these signals the first time its signal handler is
-/// used (creating shared memory, `Node::wait`, a WaitSet), once per process. `Node::wait` with
-/// a zero cycle makes that happen now, so that ours, installed after it, stays in place. The
-/// handler is one-shot (`SA_RESETHAND`): a second Ctrl-C kills a process that does not stop.
-fn install_stop_handler(node: &Node<ipc::Service>) -> Result<(), RunError> {
-    if node.wait(Duration::ZERO).is_err() {
+/// used (creating shared memory, `Node::wait`, a WaitSet), once per process: that happens here
+/// first, so that ours, installed after it, stays in place. The handler is one-shot
+/// (`SA_RESETHAND`): a second Ctrl-C kills a process that does not stop.
+fn install_stop_handler() -> Result<(), RunError> {
+    if bus_schema::ports::capture_termination_signals() {
         STOP.store(true, Ordering::Relaxed);
     }
     for signal in [libc::SIGINT, libc::SIGTERM] {
@@ -362,9 +402,6 @@ fn install_stop_handler(node: &Node<ipc::Service>) -> Result<(), RunError> {
         if rc != 0 {
             return Err(RunError::Signal(std::io::Error::last_os_error()));
         }
-    }
-    if STOP.load(Ordering::Relaxed) {
-        warn!("a stop signal arrived during start-up");
     }
     Ok(())
 }

@@ -197,7 +197,8 @@ pub struct Bus {
     pub aiding: Channel<AidingSample>,
     /// `ssgc/truth`.
     pub truth: Channel<TruthSample>,
-    node: Node<ipc::Service>,
+    /// Kept alive (and dropped last) for the ports.
+    _node: Node<ipc::Service>,
 }
 
 impl Bus {
@@ -208,13 +209,8 @@ impl Bus {
             esg: Channel::open(&node, stop)?,
             aiding: Channel::open(&node, stop)?,
             truth: Channel::open(&node, stop)?,
-            node,
+            _node: node,
         })
-    }
-
-    /// The node (for iceoryx2's signal handling).
-    pub fn node(&self) -> &Node<ipc::Service> {
-        &self.node
     }
 }
 

@@ -7,6 +7,11 @@ use ssgc_service::shell::cli::{Cli, CliError};
 use ssgc_service::shell::run;
 
 fn main() -> ExitCode {
+    // Before anything else: a SIGINT/SIGTERM during start-up is then recorded and handled as
+    // a clean stop instead of killing the process.
+    if bus_schema::ports::capture_termination_signals() {
+        return ExitCode::SUCCESS;
+    }
     let cli = match Cli::from_env() {
         Ok(cli) => cli,
         Err(CliError::Print(text)) => {

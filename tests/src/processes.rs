@@ -367,3 +367,44 @@ fn pin_to_cpu(cpu: usize) {
 pub fn recorder_cpu() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get()) - 1
 }
+
+/// Starts `ssgc-service` with `args` on the bus `prefix` and waits until it subscribed to
+/// `ssgc/esg` and logged that it waits for samples.
+pub fn start_ready_service<S: AsRef<OsStr>>(prefix: &str, args: &[S], log: &Path) -> Process {
+    let service = Process::spawn("ssgc-service", prefix, args, log);
+    let node = node_on(prefix, "faults-test");
+    let esg = ports::open::<_, bus_schema::EsgSample>(&node).expect("ssgc/esg");
+    assert!(
+        bus_schema::lockstep::wait_for_subscribers(&esg, 1, Duration::from_secs(10)),
+        "ssgc-service did not subscribe to ssgc/esg:\n{}",
+        service.log()
+    );
+    assert!(
+        wait_until(Duration::from_secs(5), || service
+            .log()
+            .contains("waiting for ssgc/esg")),
+        "{}",
+        service.log()
+    );
+    service
+}
+
+/// Waits at most `limit` until the process `pid` catches both SIGINT and SIGTERM (its
+/// `main` has installed its handlers; `SigCgt` of /proc/PID/status); false if it did not.
+pub fn wait_for_signal_handlers(pid: u32, limit: Duration) -> bool {
+    let wanted = (1u64 << (libc::SIGINT - 1)) | (1u64 << (libc::SIGTERM - 1));
+    let start = Instant::now();
+    while start.elapsed() < limit {
+        let caught = std::fs::read_to_string(format!("/proc/{pid}/status"))
+            .ok()
+            .and_then(|status| {
+                let line = status.lines().find(|l| l.starts_with("SigCgt:"))?;
+                u64::from_str_radix(line.split_whitespace().nth(1)?, 16).ok()
+            });
+        if caught.is_some_and(|mask| mask & wanted == wanted) {
+            return true;
+        }
+        std::thread::sleep(Duration::from_micros(200));
+    }
+    false
+}

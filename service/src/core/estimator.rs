@@ -281,6 +281,36 @@ impl Estimator<HarmonicDriftModel> {
     }
 }
 
+impl<M: DriftModel + Clone> Estimator<M> {
+    /// Starts the filter again from what it has learned, for a jump of the producer's clock
+    /// too large to bridge: the estimates (coefficients, δ̂, Ĉ_ENH with their σ) become the
+    /// prior, the mode goes back to INIT and ĥ1 is formed again from the next aiding message
+    /// with a heading, in the mode that was running. Tuning, measurement period and the filter
+    /// counters are kept.
+    pub fn restart_from_estimate(&mut self) {
+        let snap = self.snapshot();
+        let prior = Prior {
+            coefficients: snap.coefficients,
+            coefficient_sigmas: snap.coefficient_sigmas,
+            misalignment: snap.misalignment,
+            misalignment_sigmas: snap.misalignment_sigmas,
+            c_enh: snap.c_enh,
+            c_enh_sigmas: snap.c_enh_sigmas,
+        };
+        let start_mode = match self.mode {
+            Mode::Init => self.start_mode,
+            Mode::Calibration => StartMode::Calibration,
+            Mode::Correction => StartMode::Correction,
+        };
+        let model = self.model.clone();
+        let mut fresh = Self::with_model(model, prior, start_mode);
+        fresh.set_tuning(self.tuning);
+        fresh.measurement_period_ns = self.measurement_period_ns;
+        fresh.counters = self.counters;
+        *self = fresh;
+    }
+}
+
 impl<M: DriftModel> Estimator<M> {
     /// A core with another drift model and start mode.
     pub fn with_model(model: M, prior: Prior, start_mode: StartMode) -> Self {
@@ -486,18 +516,59 @@ impl<M: DriftModel> Estimator<M> {
     /// One working step: propagate ĥ1 and Φ to the sample's time, apply a due aiding message
     /// (measurement update), and solve the heading.
     pub fn step(&mut self, esg: &EsgInput) -> Result<StepOutput, StepError> {
+        self.step_from_last(esg, false)
+    }
+
+    /// The step of the first sample after a backward jump of the producer's clock (a restarted
+    /// producer, a clock stepped back; the shell decides): the interval from the last step is
+    /// negative and is bridged like a gap, ĥ1 rotated back by the last rate over it (the world
+    /// the samples describe is earlier), the covariance propagated over its magnitude
+    /// (uncertainty never shrinks). A pending aiding message of the old time base that is not
+    /// due at the new time is dropped, and the held reference keeps its age.
+    pub fn step_across_time_jump(&mut self, esg: &EsgInput) -> Result<StepOutput, StepError> {
         if let Some(last) = self.last_t_ns {
-            if esg.t_ns <= last {
+            let shift = |t: u64| (t as i128 + esg.t_ns as i128 - last as i128).max(0) as u64;
+            if let Some(r) = self.reference.as_mut() {
+                r.t_ns = shift(r.t_ns);
+            }
+            if self.pending_aiding.is_some_and(|a| a.t_ns > esg.t_ns) {
+                self.pending_aiding = None;
+            }
+        }
+        self.step_from_last(esg, true)
+    }
+
+    /// σ of the last heading `dt_s` after the last step with no sample in between (an ESG
+    /// outage): the heading's variance grows by the prediction of P over `dt_s`. Nothing is
+    /// changed; `None` before the first heading.
+    pub fn coasting_heading_sigma(&self, heading_sigma: f64, dt_s: f64) -> Option<f64> {
+        let grad = self.geometry.as_ref()?.heading_gradient;
+        if !(heading_sigma.is_finite() && dt_s.is_finite() && dt_s > 0.0) {
+            return heading_sigma.is_finite().then_some(heading_sigma);
+        }
+        let mut predicted = self.cov.clone();
+        predicted.accumulate(&self.f_rows, dt_s);
+        let growth = predicted.output_variance(&grad) - self.cov.output_variance(&grad);
+        Some((heading_sigma * heading_sigma + growth.max(0.0)).sqrt())
+    }
+
+    fn step_from_last(
+        &mut self,
+        esg: &EsgInput,
+        across_jump: bool,
+    ) -> Result<StepOutput, StepError> {
+        if let Some(last) = self.last_t_ns {
+            if esg.t_ns <= last && !across_jump {
                 return Err(StepError::TimeNotIncreasing {
                     t_ns: esg.t_ns,
                     last_ns: last,
                 });
             }
             if self.mode != Mode::Init {
-                let dt = (esg.t_ns - last) as f64 * 1e-9;
+                let dt = (esg.t_ns as i128 - last as i128) as f64 * 1e-9;
                 // (8): rotation by the rate of the previous step over dt.
                 self.est.h1 = propagate_spin_axis(&self.est.h1, &self.omega, dt);
-                self.cov.accumulate(&self.f_rows, dt);
+                self.cov.accumulate(&self.f_rows, dt.abs());
             }
         }
         self.last_t_ns = Some(esg.t_ns);

@@ -24,6 +24,8 @@
 //! | `runtime.aiding_deadline_periods` | 2 (measurement periods) | ≥ 1 |
 //! | `runtime.status_rate_hz` | 1 | in (0, working rate] |
 //! | `runtime.checkpoint_interval_s` | 60 | > 0 |
+//! | `runtime.max_bridge_s` | 60 (longest ESG gap or clock jump bridged by prediction; beyond, the filter restarts from its estimates) | > 0 |
+//! | `runtime.time_resync_samples` | 10 (consecutive samples behind the time base that make a backward clock step of the same publisher accepted) | 1 … 1000 |
 //!
 //! The spin-axis default, 0.1″/√h (6.5e-17 rad²/s), is 100 times the drift noise that a 10′
 //! reference-heading noise injects through the mapping (ALGORITHMS.md §5.2), so leaving that out
@@ -173,6 +175,11 @@ pub struct RuntimeConfig {
     pub aiding_deadline_periods: f64,
     pub status_rate_hz: f64,
     pub checkpoint_interval_s: f64,
+    /// Longest interval between two ESG samples (gap or clock jump, either way) that
+    /// prediction bridges; beyond it the filter restarts from its estimates.
+    pub max_bridge_s: f64,
+    /// Consecutive samples of the same publisher behind the time base that make it step back.
+    pub time_resync_samples: u32,
 }
 
 impl Default for RuntimeConfig {
@@ -184,6 +191,8 @@ impl Default for RuntimeConfig {
             aiding_deadline_periods: 2.0,
             status_rate_hz: 1.0,
             checkpoint_interval_s: 60.0,
+            max_bridge_s: 60.0,
+            time_resync_samples: 10,
         }
     }
 }
@@ -385,6 +394,16 @@ impl ServiceConfig {
             "runtime.checkpoint_interval_s",
             runtime.checkpoint_interval_s,
         )?;
+        positive("runtime.max_bridge_s", runtime.max_bridge_s)?;
+        if !(1..=1000).contains(&runtime.time_resync_samples) {
+            return Err(invalid(
+                "runtime.time_resync_samples",
+                format!(
+                    "must be within 1 … 1000 (got {})",
+                    runtime.time_resync_samples
+                ),
+            ));
+        }
         Ok(())
     }
 
@@ -409,6 +428,11 @@ impl ServiceConfig {
     /// How long the service waits for an aiding message before flagging `AIDING_STALE`.
     pub fn aiding_deadline_ns(&self) -> u64 {
         (self.runtime.aiding_deadline_periods * self.measurement_period_ns() as f64).round() as u64
+    }
+
+    /// `runtime.max_bridge_s` in ns.
+    pub fn max_bridge_ns(&self) -> u64 {
+        (self.runtime.max_bridge_s * 1e9).min(u64::MAX as f64) as u64
     }
 
     /// The time one working step may take.
@@ -589,6 +613,11 @@ mod tests {
             (
                 "[runtime]\ncheckpoint_interval_s = 0",
                 "runtime.checkpoint_interval_s",
+            ),
+            ("[runtime]\nmax_bridge_s = -1", "runtime.max_bridge_s"),
+            (
+                "[runtime]\ntime_resync_samples = 0",
+                "runtime.time_resync_samples",
             ),
         ];
         for (text, key) in cases {

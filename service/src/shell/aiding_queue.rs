@@ -55,6 +55,18 @@ impl AidingQueue {
         }
     }
 
+    /// Drops every message whose time of validity is after `t_ns`, keeping the order of the
+    /// rest (a backward jump of the clock: those belong to the old time base).
+    pub fn retain_at_or_before(&mut self, t_ns: u64) {
+        let mut kept = Self::default();
+        while let Some(aid) = self.pop() {
+            if aid.t_ns <= t_ns {
+                let _ = kept.push(aid);
+            }
+        }
+        *self = kept;
+    }
+
     /// Messages held.
     pub fn len(&self) -> usize {
         self.len

@@ -32,6 +32,15 @@ pub struct Checkpointing {
     written: u64,
 }
 
+impl Checkpointing {
+    /// The clock stepped back to `t_ns`: the interval counts from there.
+    pub fn rebase_time(&mut self, t_ns: u64) {
+        if self.last_written_t_ns.is_some() {
+            self.last_written_t_ns = Some(t_ns);
+        }
+    }
+}
+
 impl Processor {
     /// Writes checkpoints to `path` (every `runtime.checkpoint_interval_s` and at shutdown).
     pub fn set_checkpoint_file(&mut self, path: PathBuf) {

@@ -10,6 +10,7 @@
 //! | [`convert`] | bus payloads → core inputs (with the config's noise overrides) |
 //! | [`aiding_queue`] | aiding held until the working step it belongs to |
 //! | [`staleness`] | ESG/aiding outages: `*_STALE` flags, counted and logged once per outage |
+//! | [`time_base`] | ESG order checks; jumps of the producer's clock (restart, stepped clock) |
 //! | [`modes`] | mode and mode reason, the timed switch to correction, mode-change logs |
 //! | [`processor`] | one working cycle: inputs → core → attitude; control; status |
 //! | [`attitude`] | the `AttitudeSolution` of a step, a rejected sample or an outage |
@@ -50,6 +51,7 @@ pub mod run;
 pub mod staleness;
 pub mod startup;
 pub mod status;
+pub mod time_base;
 pub mod wait_busy;
 pub mod wait_event;
 pub mod wait_hybrid;

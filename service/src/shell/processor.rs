@@ -16,7 +16,8 @@
 use std::path::PathBuf;
 
 use bus_schema::{
-    monotonic_ns, AttitudeSolution, EsgSample, RejectReason, SequenceTracker, ValidationError,
+    monotonic_ns, AidingSample, AttitudeSolution, EsgSample, RejectReason, SequenceTracker,
+    ValidationError,
 };
 use iceoryx2::identifiers::UniquePublisherId;
 use iceoryx2::port::update_connections::UpdateConnections;
@@ -36,6 +37,7 @@ use crate::shell::modes::ModeTracker;
 use crate::shell::staleness::Staleness;
 use crate::shell::startup::filter_tuning;
 use crate::shell::status::{status_sample, Counters, StatusInputs};
+use crate::shell::time_base::{TimeBase, Verdict};
 use esg_model::drift_model::HarmonicDriftModel;
 
 /// What woke the loop, besides data (which every cycle looks for anyway).
@@ -61,8 +63,11 @@ pub struct Processor {
     aiding_in_core: bool,
     /// The last step took longer than its budget.
     over_budget: bool,
-    esg_seq: SequenceTracker,
+    esg_time: TimeBase,
     aiding_seq: SequenceTracker,
+    /// The last aiding message rejected as older than its predecessor: taken after all when
+    /// the ESG stream then steps back in time (a stepped clock: the aiding steps first).
+    aiding_behind: Option<AidingSample>,
     esg_origin: Option<UniquePublisherId>,
     aiding_origin: Option<UniquePublisherId>,
     counters: Counters,
@@ -93,6 +98,10 @@ impl Processor {
             modes: ModeTracker::new(config.filter.switch_to_correction_at_s),
             esg_outage: Staleness::new("ESG", config.esg_deadline_ns()),
             aiding_outage: Staleness::new("aiding", config.aiding_deadline_ns()),
+            esg_time: TimeBase::new(
+                config.working_period_ns(),
+                config.runtime.time_resync_samples,
+            ),
             config,
             est,
             held: Held::default(),
@@ -100,8 +109,8 @@ impl Processor {
             aiding: AidingQueue::default(),
             aiding_in_core: false,
             over_budget: false,
-            esg_seq: SequenceTracker::new(),
             aiding_seq: SequenceTracker::new(),
+            aiding_behind: None,
             esg_origin: None,
             aiding_origin: None,
             counters: Counters::default(),
@@ -128,7 +137,8 @@ impl Processor {
         let now = monotonic_ns();
         if wake.esg_deadline && self.esg_outage.deadline_passed(now) {
             let flags = self.stale_flags();
-            self.publish_attitude(bus, self.held.solution(flags))?;
+            let solution = self.coasting_solution(now, flags);
+            self.publish_attitude(bus, solution)?;
         }
         if wake.aiding_deadline {
             self.aiding_outage.deadline_passed(now);
@@ -191,13 +201,16 @@ impl Processor {
         let c = &self.counters;
         tracing::info!(
             "stopping: {} ESG and {} aiding samples processed, {} rejected, {} missed, \
-             {} deadline misses, {} ESG outages; step {:?}, update {:?}",
+             {} deadline misses, {} ESG outages, {} clock jumps, {} filter restarts; \
+             step {:?}, update {:?}",
             c.esg_processed,
             c.aiding_processed,
             c.rejected.iter().sum::<u64>(),
             c.esg_missed + c.aiding_missed,
             c.deadline_misses,
             self.esg_outage.events(),
+            c.clock_jumps,
+            c.filter_restarts,
             self.steps,
             self.updates
         );
@@ -228,7 +241,12 @@ impl Processor {
                 .validate()
                 .and_then(|()| self.aiding_seq.check(s.seq, s.t_ns))
             {
-                Err(e) => self.reject("aiding", s.seq, &e),
+                Err(e) => {
+                    if matches!(e, ValidationError::TimeBackwards { .. }) {
+                        self.aiding_behind = Some(s);
+                    }
+                    self.reject("aiding", s.seq, &e);
+                }
                 Ok(gap) => {
                     self.counters.aiding_missed += gap;
                     self.counters.aiding_processed += 1;
@@ -254,15 +272,16 @@ impl Processor {
         origin: UniquePublisherId,
     ) -> Result<(), BusError> {
         self.esg_outage.arrived(monotonic_ns());
-        if self.esg_origin.replace(origin).is_some_and(|o| o != origin) {
+        let new_publisher = self.esg_origin.replace(origin).is_some_and(|o| o != origin);
+        if new_publisher {
             tracing::info!("new publisher on ssgc/esg: its sequence starts afresh");
-            self.esg_seq.reset();
         }
-        match s
+        let previous_t_ns = self.esg_time.last_t_ns();
+        let verdict = match s
             .validate()
-            .and_then(|()| self.esg_seq.check(s.seq, s.t_ns))
+            .and_then(|()| self.esg_time.check(s.seq, s.t_ns, new_publisher))
         {
-            Ok(gap) => self.counters.esg_missed += gap,
+            Ok(verdict) => verdict,
             Err(e) => {
                 self.reject("ESG", s.seq, &e);
                 if matches!(e, ValidationError::DuplicateSeq { .. }) {
@@ -271,6 +290,16 @@ impl Processor {
                 let flags = self.stale_flags();
                 return self.publish_attitude(bus, self.held.for_sample(s, flags));
             }
+        };
+        let (missed, across_jump) = match verdict {
+            Verdict::InOrder { missed, .. } => (missed, false),
+            Verdict::Jump { missed, .. } => (missed, true),
+        };
+        self.counters.esg_missed += missed;
+        let interval_ns = previous_t_ns.map_or(0, |p| s.t_ns as i128 - p as i128);
+        let restart = interval_ns.unsigned_abs() > u128::from(self.config.max_bridge_ns());
+        if verdict.jump_ns() != 0 || across_jump || restart {
+            self.on_time_jump(s, previous_t_ns, verdict, new_publisher, restart);
         }
         self.check_resumed(s.t_ns);
         let first = *self.first_t_ns.get_or_insert_with(|| {
@@ -280,7 +309,7 @@ impl Processor {
         let elapsed_ns = s.t_ns.saturating_sub(first);
         let t_s = elapsed_ns as f64 * 1e-9;
         self.modes.timed_switch(&mut self.est, elapsed_ns);
-        let (result, applied) = self.timed_step(s);
+        let (result, applied) = self.timed_step(s, across_jump && !restart);
         self.modes.observe(self.est.mode(), t_s);
         if let Ok(StepOutput {
             mode_change:
@@ -309,14 +338,22 @@ impl Processor {
 
     /// Hands the due aiding to the core and runs its step, timed; whether the step applied
     /// aiding. Counts a step over its budget (the attitude gets `DEADLINE_MISSED`).
-    fn timed_step(&mut self, s: &EsgSample) -> (Result<StepOutput, StepError>, bool) {
+    fn timed_step(
+        &mut self,
+        s: &EsgSample,
+        across_jump: bool,
+    ) -> (Result<StepOutput, StepError>, bool) {
         while let Some(aid) = self.aiding.pop_due(s.t_ns) {
             self.est.aiding(&aid);
             self.aiding_in_core = true;
         }
         let input = esg_input(s);
         let start = monotonic_ns();
-        let result = self.est.step(&input);
+        let result = if across_jump {
+            self.est.step_across_time_jump(&input)
+        } else {
+            self.est.step(&input)
+        };
         let step_ns = monotonic_ns().saturating_sub(start);
 
         self.steps.record(step_ns);
@@ -386,6 +423,96 @@ impl Processor {
                 attitude::unavailable(s, mode, flags)
             }
         }
+    }
+
+    /// A jump of the ESG clock (or a gap beyond `runtime.max_bridge_s`) at the accepted sample
+    /// `s`, before its step: counted and logged; a backward jump drops the aiding of the old
+    /// time base, follows the aiding stream onto the new one and keeps the run's elapsed time
+    /// (timed switch, checkpoint interval) continuous; `restart`: the core starts again from
+    /// its estimates.
+    fn on_time_jump(
+        &mut self,
+        s: &EsgSample,
+        previous_t_ns: Option<u64>,
+        verdict: Verdict,
+        new_publisher: bool,
+        restart: bool,
+    ) {
+        let Some(previous) = previous_t_ns else {
+            return;
+        };
+        let interval_s = (s.t_ns as i128 - previous as i128) as f64 * 1e-9;
+        let backward = matches!(verdict, Verdict::Jump { .. });
+        let source = if new_publisher {
+            "a new publisher"
+        } else {
+            "the same publisher"
+        };
+        let handling = if restart {
+            self.counters.filter_restarts += 1;
+            self.est.restart_from_estimate();
+            format!(
+                "beyond runtime.max_bridge_s = {} s: the filter restarts from its estimates \
+                 (restart #{})",
+                self.config.runtime.max_bridge_s, self.counters.filter_restarts
+            )
+        } else {
+            "bridged by prediction".to_owned()
+        };
+        if verdict.jump_ns() != 0 || backward {
+            self.counters.clock_jumps += 1;
+            tracing::warn!(
+                "ESG clock jump #{} from {source} at seq {}: t_ns {previous} -> {} \
+                 ({interval_s:+.3} s since the last sample), {handling}",
+                self.counters.clock_jumps,
+                s.seq,
+                s.t_ns
+            );
+        } else {
+            tracing::warn!(
+                "ESG gap of {interval_s:.3} s from {source} at seq {}: {handling}",
+                s.seq
+            );
+        }
+        if !backward {
+            return;
+        }
+        self.aiding.retain_at_or_before(previous);
+        self.aiding_seq.reset();
+        if let Some(a) = self.aiding_behind.take() {
+            let period = self.config.measurement_period_ns();
+            let near = a.t_ns.abs_diff(s.t_ns) <= period;
+            if near && self.aiding_seq.check(a.seq, a.t_ns).is_ok() {
+                self.counters.aiding_processed += 1;
+                let _ = self.aiding.push(aiding_input(&a));
+            }
+        }
+        // Elapsed sample time goes on from where it was, one working period later.
+        let shift = |t: u64| {
+            let period = self.config.working_period_ns() as i128;
+            (t as i128 + s.t_ns as i128 - previous as i128 - period).max(0) as u64
+        };
+        self.first_t_ns = self.first_t_ns.map(shift);
+        if let Some(c) = self.checkpoint.as_mut() {
+            c.rebase_time(s.t_ns);
+        }
+    }
+
+    /// The held attitude during an ESG outage, its σ grown by prediction over the silence
+    /// (wall time since the last sample: the outage of a real-time producer).
+    fn coasting_solution(&self, now_ns: u64, flags: u32) -> AttitudeSolution {
+        let mut a = self.held.solution(flags);
+        let silent_s = self
+            .esg_outage
+            .last_arrival_ns()
+            .map_or(0.0, |t| now_ns.saturating_sub(t) as f64 * 1e-9);
+        if let Some(sigma) = self
+            .est
+            .coasting_heading_sigma(self.held.heading_sigma, silent_s)
+        {
+            a.heading_sigma_rad = sigma;
+        }
+        a
     }
 
     /// Counts a rejected input and logs it on a logarithmic scale (1st, 2nd, 4th… per reason).

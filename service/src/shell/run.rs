@@ -93,8 +93,8 @@ pub fn run(cli: &Cli) -> Result<(), RunError> {
         .transpose()
         .map_err(RunError::CreateCsv)?;
     let bus = Bus::open(NODE_NAME)?;
-    // Installs iceoryx2's SIGINT/SIGTERM capture now, whatever the strategy.
-    let _ = signal_poll(bus.node());
+    // `main` installed the capture; a signal that came during start-up is pending here.
+    let stopped_early = signal_poll(bus.node()).is_some();
 
     let config = &startup.config;
     tracing::info!(
@@ -123,6 +123,7 @@ pub fn run(cli: &Cli) -> Result<(), RunError> {
         }
     }
     let result = match startup.config.runtime.wait_strategy {
+        _ if stopped_early => Ok(Stop),
         WaitStrategy::Event => wait_event::run(&bus, &mut processor),
         WaitStrategy::Busy => wait_busy::run(&bus, &mut processor),
         WaitStrategy::Hybrid => wait_hybrid::run(&bus, &mut processor),

@@ -36,6 +36,11 @@ pub struct Counters {
     /// Accepted samples without a triad (degenerate geometry, polar latitude); not in the
     /// status sample, logged.
     pub no_triad: u64,
+    /// Jumps of the ESG producer's clock (restarted producer, stepped clock); logged, not in
+    /// the status sample (its schema is v1).
+    pub clock_jumps: u64,
+    /// Filter restarts for a jump or gap too large to bridge (`runtime.max_bridge_s`); logged.
+    pub filter_restarts: u64,
 }
 
 impl Counters {
