@@ -5,20 +5,22 @@
 //! `scenarios/default.toml`.
 //!
 //! Ctrl-C or SIGTERM: SIGINT to both children, at most 2 s each, then SIGKILL; exit 0. A child
-//! that dies on its own is reported in one line with its exit status, the other is stopped,
-//! exit 1. The simulator ending its scenario (exit status 0) is no failure: exit 0.
+//! that dies on its own (a crash, a SIGKILL) is noticed within a tick (20 ms) and reported in
+//! one line with its exit status, the other is stopped the same way, exit 1; a dead child's
+//! node is then removed from the bus. The simulator ending its scenario (exit status 0) is no failure: exit 0.
 //! Run files (config, calibration, logs) live in a temporary directory, removed at the end
 //! unless a child failed (its log is named in the error).
 
 use std::ffi::OsString;
 use std::io::{IsTerminal as _, Write as _};
+use std::os::unix::process::ExitStatusExt as _;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use bus_schema::AttitudeSolution;
 use sensors_sim::scenario::{Scenario, ScenarioError};
 
-use crate::bus::{client_node, BusError, LazyFeed};
+use crate::bus::{client_node, remove_dead_nodes, BusError, LazyFeed};
 use crate::children::{stop_all, Child, Stopped};
 use crate::exit;
 use crate::format::{attitude_line, mode_upper, utc_centis};
@@ -142,9 +144,13 @@ pub fn run(scenario: Option<&Path>, speed: &str) -> Result<u8, UpError> {
 
     let outcome = show_live_heading(&node, &mut sim, &mut service);
     let results = stop_all(&mut [&mut sim, &mut service], launch::STOP_GRACE);
-    // A new node removes what a killed child left on the bus (cleanup of dead nodes).
-    if results.iter().any(|(_, s)| *s == Stopped::Killed) {
-        let _ = client_node();
+    // A child killed (by us after the grace, or by anyone before) left its node on the bus.
+    let killed = |s: &Stopped| match s {
+        Stopped::Killed => true,
+        Stopped::AlreadyExited(st) | Stopped::Interrupted(st) => st.signal().is_some(),
+    };
+    if results.iter().any(|(_, s)| killed(s)) {
+        remove_dead_nodes(&node);
     }
     match outcome {
         Ok(ended) => {
@@ -152,6 +158,7 @@ pub fn run(scenario: Option<&Path>, speed: &str) -> Result<u8, UpError> {
             Ok(exit::OK)
         }
         Err(e) => {
+            println!("stopped {}", describe(&results));
             dir.keep = true;
             Err(e)
         }

@@ -8,10 +8,8 @@ use ssgc_service::shell::run;
 
 fn main() -> ExitCode {
     // Before anything else: a SIGINT/SIGTERM during start-up is then recorded and handled as
-    // a clean stop instead of killing the process.
-    if bus_schema::ports::capture_termination_signals() {
-        return ExitCode::SUCCESS;
-    }
+    // a clean stop (files read, checkpoint written, bus released) instead of killing us.
+    let stop_pending = bus_schema::ports::capture_termination_signals();
     let cli = match Cli::from_env() {
         Ok(cli) => cli,
         Err(CliError::Print(text)) => {
@@ -24,7 +22,7 @@ fn main() -> ExitCode {
         }
     };
     init_tracing();
-    match run::run(&cli) {
+    match run::run(&cli, stop_pending) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("ssgc-service: {e}");

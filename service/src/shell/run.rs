@@ -83,8 +83,9 @@ impl RunError {
     }
 }
 
-/// Runs the service until SIGINT/SIGTERM.
-pub fn run(cli: &Cli) -> Result<(), RunError> {
+/// Runs the service until SIGINT/SIGTERM (at once, after start-up and shutdown, when
+/// `stop_pending`: one came before the signal capture was read first in `main`).
+pub fn run(cli: &Cli, stop_pending: bool) -> Result<(), RunError> {
     let mut startup = Startup::load(cli)?;
     let csv = cli
         .estimate_csv
@@ -94,7 +95,10 @@ pub fn run(cli: &Cli) -> Result<(), RunError> {
         .map_err(RunError::CreateCsv)?;
     let bus = Bus::open(NODE_NAME)?;
     // `main` installed the capture; a signal that came during start-up is pending here.
-    let stopped_early = signal_poll(bus.node()).is_some();
+    let stopped_early = signal_poll(bus.node()).is_some() || stop_pending;
+    if stopped_early {
+        tracing::info!("a stop signal arrived during start-up");
+    }
 
     let config = &startup.config;
     tracing::info!(
