@@ -1,7 +1,7 @@
 //! Bad input, property-tested: random and adversarial ESG and aiding samples (NaN, ±inf,
 //! subnormals, huge values, non-unit vectors, duplicated or backwards `seq`/`t_ns`, gaps,
 //! latitude > 90°, reference headings out of range, unknown flag bits) go through what the
-//! processor does with a sample: `validate`, the `SequenceTracker`, `shell::convert`, and the
+//! processor does with a sample: `validate`, the ESG `TimeBase` (aiding: `SequenceTracker`), `shell::convert`, and the
 //! core (`Estimator::aiding`/`step`). Nothing panics, every reject is counted by its reason
 //! (tried = accepted + Σ rejected), and, in the core part, the estimate stays finite and P
 //! positive definite after every step.
@@ -22,6 +22,7 @@ use proptest::test_runner::{Config, TestRunner};
 use sensors_sim::payloads::{aiding_sample, esg_sample};
 use ssgc_service::core::estimator::{Estimator, Mode, StepError};
 use ssgc_service::shell::convert::{aiding_input, esg_input};
+use ssgc_service::shell::time_base::{TimeBase, Verdict};
 
 /// A value that breaks things.
 fn nasty() -> impl Strategy<Value = f64> {
@@ -137,7 +138,7 @@ impl Totals {
 
 /// Validation, sequencing, conversion and (optionally) the core, as the processor does.
 struct Pipeline {
-    esg_seq: SequenceTracker,
+    esg_time: TimeBase,
     aiding_seq: SequenceTracker,
     est: Option<Estimator>,
     t: Totals,
@@ -163,20 +164,27 @@ impl Pipeline {
 
     fn esg(&mut self, s: &EsgSample) -> Result<(), TestCaseError> {
         self.t.tried += 1;
-        if let Err(e) = s
+        let verdict = match s
             .validate()
-            .and_then(|()| self.esg_seq.check(s.seq, s.t_ns))
+            .and_then(|()| self.esg_time.check(s.seq, s.t_ns, false))
         {
-            self.t.rejected[e.reason() as usize] += 1;
-            return Ok(());
-        }
+            Ok(verdict) => verdict,
+            Err(e) => {
+                self.t.rejected[e.reason() as usize] += 1;
+                return Ok(());
+            }
+        };
         let input = esg_input(s);
         let Some(est) = self.est.as_mut() else {
             self.t.accepted += 1;
             return Ok(());
         };
         self.t.core_steps += 1;
-        match est.step(&input) {
+        let stepped = match verdict {
+            Verdict::Jump { .. } => est.step_across_time_jump(&input),
+            Verdict::InOrder { .. } => est.step(&input),
+        };
+        match stepped {
             Ok(out) => {
                 self.t.accepted += 1;
                 self.t.core_headings += 1;
@@ -306,7 +314,7 @@ fn run(cases: u32, steps: usize, with_core: bool) -> Totals {
     let sc = common::load("paper-fig3-calibration.toml");
     let result = runner.run(&strategy, |muts| {
         let mut p = Pipeline {
-            esg_seq: SequenceTracker::new(),
+            esg_time: TimeBase::new(10_000_000, 10),
             aiding_seq: SequenceTracker::new(),
             est: with_core.then(|| common::estimator(&sc)),
             t: Totals::default(),

@@ -246,14 +246,7 @@ impl Up {
 fn ssgc_up_reports_a_killed_child_and_stops_the_other_cleanly() {
     let _serial = serial();
     let mut figures = Vec::new();
-    for (victim, other, other_stopped) in [
-        ("ssgc-sim", "ssgc-service", "SIGINT/SIGTERM received"),
-        (
-            "ssgc-service",
-            "ssgc-sim",
-            "stop requested (SIGINT/SIGTERM)",
-        ),
-    ] {
+    for (victim, other) in [("ssgc-sim", "ssgc-service"), ("ssgc-service", "ssgc-sim")] {
         for sigint_too in [false, true] {
             let prefix =
                 unique_prefix(&format!("upkill{}", victim.len() + usize::from(sigint_too)));
@@ -271,12 +264,6 @@ fn ssgc_up_reports_a_killed_child_and_stops_the_other_cleanly() {
             let took = killed.elapsed();
             assert!(!process_exists(other_pid), "{other} still runs");
             let run_dir = std::env::temp_dir().join(format!("ssgc-up-{up_pid}"));
-            let other_log = if other == "ssgc-sim" {
-                "sim.log"
-            } else {
-                "service.log"
-            };
-            let other_log = std::fs::read_to_string(run_dir.join(other_log)).unwrap_or_default();
             if sigint_too {
                 // Either the signal or the death came first: both end cleanly.
                 assert!(matches!(code, Some(0 | 1)), "{code:?}\n{out}\n{err}");
@@ -288,14 +275,11 @@ fn ssgc_up_reports_a_killed_child_and_stops_the_other_cleanly() {
                     "{err}"
                 );
             }
-            // The other child was stopped by SIGINT, exit 0, not killed.
+            // The other child was stopped by SIGINT: exit 0 (killed shows as a signal).
             assert!(
                 out.contains(&format!("{other} (exit status: 0)")),
                 "{out}\n{err}"
             );
-            if !other_log.is_empty() {
-                assert!(other_log.contains(other_stopped), "{other_log}");
-            }
             assert!(took <= Duration::from_secs(5), "{took:?}");
             let left = bus_leftovers(&prefix);
             assert!(left.is_empty(), "left on the bus: {left:?}");

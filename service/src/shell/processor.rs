@@ -459,8 +459,14 @@ impl Processor {
         } else {
             "bridged by prediction".to_owned()
         };
+        let n = self.counters.clock_jumps + 1;
+        // A jittery clock must not flood the log: the first 16, then 32nd, 64th…
+        let log = restart || n <= 16 || n.is_power_of_two();
         if verdict.jump_ns() != 0 || backward {
-            self.counters.clock_jumps += 1;
+            self.counters.clock_jumps = n;
+            if !log {
+                return self.rebase_after_jump(s, previous, backward);
+            }
             tracing::warn!(
                 "ESG clock jump #{} from {source} at seq {}: t_ns {previous} -> {} \
                  ({interval_s:+.3} s since the last sample), {handling}",
@@ -474,6 +480,12 @@ impl Processor {
                 s.seq
             );
         }
+        self.rebase_after_jump(s, previous, backward);
+    }
+
+    /// After a backward jump to `s` from `previous`: the aiding follows the new time base and
+    /// the run's elapsed time goes on.
+    fn rebase_after_jump(&mut self, s: &EsgSample, previous: u64, backward: bool) {
         if !backward {
             return;
         }
