@@ -35,6 +35,19 @@ pub fn radii_of_curvature(lat: f64) -> (f64, f64) {
 
 /// Wraps an angle into [0, 2π).
 pub fn wrap_two_pi(a: f64) -> f64 {
+    // The common cases without the (software) fmod of rem_euclid, bit for bit the same:
+    // fmod is exact, and so are a − 2π on [2π, 4π) (Sterbenz) and a + 2π on (−2π, 0) (as
+    // rem_euclid computes it).
+    if (0.0..TAU).contains(&a) {
+        return a;
+    }
+    if a > -TAU && a < 0.0 {
+        let r = a + TAU;
+        return if r >= TAU { 0.0 } else { r };
+    }
+    if (TAU..2.0 * TAU).contains(&a) {
+        return a - TAU;
+    }
     let r = a.rem_euclid(TAU);
     // rem_euclid can return TAU for tiny negative inputs.
     if r >= TAU {
@@ -51,7 +64,17 @@ pub fn wrap_pi(a: f64) -> f64 {
 
 /// Days since J2000.0 split into whole days and a fraction, to keep f64 precision.
 fn days_since_j2000(utc_unix_ns: u64, offset_s: f64) -> (f64, f64) {
-    let ns = utc_unix_ns as i128 - J2000_UNIX_S * 1_000_000_000 + (offset_s * 1e9).round() as i128;
+    // The same integers in i64 (no software 128-bit division) for the years 1708–2262.
+    let offset_ns = (offset_s * 1e9).round();
+    if let (Ok(t), true) = (i64::try_from(utc_unix_ns), offset_ns.abs() < 1e15) {
+        let ns = t - J2000_UNIX_S as i64 * 1_000_000_000 + offset_ns as i64;
+        let day = NS_PER_DAY as i64;
+        return (
+            ns.div_euclid(day) as f64,
+            ns.rem_euclid(day) as f64 / NS_PER_DAY as f64,
+        );
+    }
+    let ns = utc_unix_ns as i128 - J2000_UNIX_S * 1_000_000_000 + offset_ns as i128;
     let days = ns.div_euclid(NS_PER_DAY);
     let rem = ns.rem_euclid(NS_PER_DAY);
     (days as f64, rem as f64 / NS_PER_DAY as f64)

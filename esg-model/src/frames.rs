@@ -240,6 +240,26 @@ pub fn rotation_from_vector(phi: &Vector3<f64>) -> Matrix3<f64> {
     Matrix3::identity() + k * (a.sin() / a) + k * k * ((1.0 - a.cos()) / (a * a))
 }
 
+/// `R(phi) v` (Rodrigues on the vector, no matrix): `v + s φ × v + c φ × (φ × v)` with
+/// s = sin a / a and c = (1 − cos a)/a², by their series below a = 1e-3 (exact in f64 there).
+pub fn rotate_by_vector(phi: &Vector3<f64>, v: &Vector3<f64>) -> Vector3<f64> {
+    let a2 = phi.norm_squared();
+    if a2 == 0.0 {
+        return *v;
+    }
+    let (s, c) = if a2 < 1e-6 {
+        (
+            1.0 - a2 / 6.0 * (1.0 - a2 / 20.0 * (1.0 - a2 / 42.0)),
+            0.5 * (1.0 - a2 / 12.0 * (1.0 - a2 / 30.0 * (1.0 - a2 / 56.0))),
+        )
+    } else {
+        let a = a2.sqrt();
+        (a.sin() / a, (1.0 - a.cos()) / a2)
+    };
+    let cross = phi.cross(v);
+    v + cross * s + phi.cross(&cross) * c
+}
+
 /// Left Jacobian of SO(3) at `phi`: `R(phi + dphi) ≈ R(J_l dphi) R(phi)`.
 pub fn left_jacobian(phi: &Vector3<f64>) -> Matrix3<f64> {
     let a = phi.norm();

@@ -48,6 +48,5 @@ pub fn spin_axis_rate(h1: &Vec3<Inertial>, omega: &Vec3<Inertial>) -> Vec3<Inert
 
 /// Propagates h1 over `dt` under a constant rate ω by the exact rotation, renormalized.
 pub fn propagate_spin_axis(h1: &Vec3<Inertial>, omega: &Vec3<Inertial>, dt: f64) -> Vec3<Inertial> {
-    let r = crate::frames::rotation_from_vector(&(omega.v * dt));
-    Vec3::from_vector(r * h1.v).normalize()
+    Vec3::from_vector(crate::frames::rotate_by_vector(&(omega.v * dt), &h1.v)).normalize()
 }

@@ -2,10 +2,9 @@
 //! inertial axes, and the triad gives `C^h_c` and the heading. In correction mode the body
 //! image of the virtual gyro depends on the heading itself: the fixed point of §4.
 
-use crate::chain::heading_of;
 use crate::earth::wrap_pi;
 use crate::frames::{rx, ry, Body, Dcm, Frame, Geographic, Inertial, Triad, Vec3};
-use nalgebra::Matrix3;
+use nalgebra::{Matrix3, Vector3};
 
 /// Heading is not available: the two axes are (nearly) parallel, or the site is too close to
 /// a pole for the polar axis to carry azimuth.
@@ -74,8 +73,78 @@ pub struct TriadInputs {
     pub pitch: f64,
     /// IMU roll, rad.
     pub roll: f64,
-    /// `(Rx(θ) Ry(γ))^T`: body from the level frame, fixed for the epoch.
-    body_from_level: Matrix3<f64>,
+    /// G(K) with everything that does not depend on K folded in.
+    map: HeadingMap,
+}
+
+/// G(K) of (10)–(11) reduced to what the heading needs: of `C^h_c` only the column
+/// `C^h_c e_y = R · (q1_y, q2_y, q3_y)` enters (11), with `R` the first two rows of
+/// `C^h_i C^i_q` (fixed for the epoch) and q1, q2 = h1^c, q3 the body triad (6); and
+/// `h2^c(K) = cos K · p + sin K · q + r` (4) with p, q, r fixed for the epoch. One sincos, one
+/// square root and one atan2 per evaluation instead of two 3 × 3 products.
+#[derive(Debug, Clone, Copy)]
+struct HeadingMap {
+    /// `C^h_q = C^h_i C^i_q`.
+    geographic_from_triad: Matrix3<f64>,
+    /// Its rows 0 and 1.
+    geographic_from_triad_rows: [Vector3<f64>; 2],
+    /// h2^c = cos K · `h2_cos` + sin K · `h2_sin` + `h2_fixed`.
+    h2_cos: Vector3<f64>,
+    h2_sin: Vector3<f64>,
+    h2_fixed: Vector3<f64>,
+}
+
+impl HeadingMap {
+    fn new(
+        geographic_from_inertial: &Dcm<Geographic, Inertial>,
+        inertial_from_triad: &Dcm<Inertial, Triad>,
+        h2_geographic: &Vec3<Geographic>,
+        body_from_level: &Matrix3<f64>,
+    ) -> Self {
+        let c_h_q = geographic_from_inertial.m * inertial_from_triad.m;
+        let h = &h2_geographic.v;
+        Self {
+            geographic_from_triad: c_h_q,
+            geographic_from_triad_rows: [c_h_q.row(0).transpose(), c_h_q.row(1).transpose()],
+            h2_cos: body_from_level * Vector3::new(h.x, h.y, 0.0),
+            h2_sin: body_from_level * Vector3::new(-h.y, h.x, 0.0),
+            h2_fixed: body_from_level * Vector3::new(0.0, 0.0, h.z),
+        }
+    }
+
+    /// h2^c for sin K, cos K.
+    fn h2_body(&self, s: f64, c: f64) -> Vector3<f64> {
+        self.h2_cos * c + self.h2_sin * s + self.h2_fixed
+    }
+
+    /// G(K) for the measured axis `a` = h1^c.
+    fn heading(&self, a: &Vector3<f64>, heading_for_h2: f64) -> Result<f64, TriadError> {
+        let (s, c) = heading_for_h2.sin_cos();
+        let b = self.h2_body(s, c);
+        // The triad (6) of (a, b): q1 = (a × b)/sin β, q2 = a, q3 = q1 × a; their y components.
+        let n = a.cross(&b);
+        let sin_beta = n.norm();
+        if sin_beta < 1e-6 {
+            return Err(TriadError::Degenerate { sin_beta });
+        }
+        let q1 = n / sin_beta;
+        let column = Vector3::new(q1.y, a.y, q1.z * a.x - q1.x * a.z);
+        let [r0, r1] = &self.geographic_from_triad_rows;
+        Ok(crate::earth::wrap_two_pi(
+            r0.dot(&column).atan2(r1.dot(&column)),
+        ))
+    }
+}
+
+/// The triad solution (10) at one heading for h2^c.
+#[derive(Debug, Clone, Copy)]
+pub struct TriadSolution {
+    /// `C^h_c`.
+    pub attitude: Dcm<Geographic, Body>,
+    /// h2^c.
+    pub h2_body: Vec3<Body>,
+    /// `Rz(K) h2^h`: h2 in the level frame turned by the heading.
+    pub h2_level: Vector3<f64>,
 }
 
 /// The result of the correction-mode fixed point.
@@ -98,15 +167,45 @@ impl TriadInputs {
         pitch: f64,
         roll: f64,
     ) -> Result<Self, TriadError> {
-        let geographic_from_inertial = inertial_from_geographic.transpose();
-        Ok(Self {
+        let level_from_body = rx(pitch) * ry(roll);
+        Self::with_level_from_body(
             h1_body,
-            inertial_from_triad: triad(h1_inertial, h2_inertial)?,
-            geographic_from_inertial,
-            h2_geographic: geographic_from_inertial * *h2_inertial,
+            h1_inertial,
+            h2_inertial,
+            inertial_from_geographic,
             pitch,
             roll,
-            body_from_level: (rx(pitch) * ry(roll)).transpose(),
+            &level_from_body,
+        )
+    }
+
+    /// As [`TriadInputs::new`], with `Rx(θ) Ry(γ)` of the same pitch and roll already at hand.
+    pub fn with_level_from_body(
+        h1_body: Vec3<Body>,
+        h1_inertial: &Vec3<Inertial>,
+        h2_inertial: &Vec3<Inertial>,
+        inertial_from_geographic: &Dcm<Inertial, Geographic>,
+        pitch: f64,
+        roll: f64,
+        level_from_body: &Matrix3<f64>,
+    ) -> Result<Self, TriadError> {
+        let geographic_from_inertial = inertial_from_geographic.transpose();
+        let inertial_from_triad = triad(h1_inertial, h2_inertial)?;
+        let h2_geographic = geographic_from_inertial * *h2_inertial;
+        let body_from_level = level_from_body.transpose();
+        Ok(Self {
+            h1_body,
+            inertial_from_triad,
+            geographic_from_inertial,
+            h2_geographic,
+            pitch,
+            roll,
+            map: HeadingMap::new(
+                &geographic_from_inertial,
+                &inertial_from_triad,
+                &h2_geographic,
+                &body_from_level,
+            ),
         })
     }
 
@@ -114,25 +213,34 @@ impl TriadInputs {
     pub fn h2_body(&self, heading: f64) -> Vec3<Body> {
         // C^c_h = (Rx(θ) Ry(γ))^T Rz(K): one sincos per heading.
         let (s, c) = heading.sin_cos();
-        let h = &self.h2_geographic.v;
-        let level = nalgebra::Vector3::new(c * h.x - s * h.y, s * h.x + c * h.y, h.z);
-        Vec3::from_vector(self.body_from_level * level)
+        Vec3::from_vector(self.map.h2_body(s, c))
     }
 
     /// `C^h_c` of (10) with h2^c built from `heading_for_h2`.
     pub fn attitude(&self, heading_for_h2: f64) -> Result<Dcm<Geographic, Body>, TriadError> {
-        let body_from_triad = triad(&self.h1_body, &self.h2_body(heading_for_h2))?;
-        Ok(geographic_from_body_by_triad(
-            &self.geographic_from_inertial,
-            &self.inertial_from_triad,
-            &body_from_triad,
-        ))
+        Ok(self.solve(heading_for_h2)?.attitude)
+    }
+
+    /// `C^h_c` of (10), h2^c and `Rz(K) h2^h`, all from `heading_for_h2` (one sincos).
+    pub fn solve(&self, heading_for_h2: f64) -> Result<TriadSolution, TriadError> {
+        let (s, c) = heading_for_h2.sin_cos();
+        let h2_body = Vec3::from_vector(self.map.h2_body(s, c));
+        let body_from_triad = triad(&self.h1_body, &h2_body)?;
+        let h = &self.h2_geographic.v;
+        Ok(TriadSolution {
+            // C^h_i C^i_q (C^c_q)^T, the first product fixed for the epoch.
+            attitude: Dcm::from_matrix(
+                self.map.geographic_from_triad * body_from_triad.m.transpose(),
+            ),
+            h2_body,
+            h2_level: Vector3::new(c * h.x - s * h.y, s * h.x + c * h.y, h.z),
+        })
     }
 
     /// The heading G(K) of (10)–(11) with h2^c built from `heading_for_h2`; in calibration
     /// `heading_for_h2` is the reference heading.
     pub fn heading(&self, heading_for_h2: f64) -> Result<f64, TriadError> {
-        Ok(heading_of(&self.attitude(heading_for_h2)?))
+        self.map.heading(&self.h1_body.v, heading_for_h2)
     }
 
     /// Correction mode: the fixed point K = G(K), started from `guess`, by Steffensen's
@@ -169,5 +277,29 @@ impl TriadInputs {
     pub fn slope(&self, heading: f64) -> Result<f64, TriadError> {
         const EPS: f64 = 1e-6;
         Ok(wrap_pi(self.heading(heading + EPS)? - self.heading(heading - EPS)?) / (2.0 * EPS))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::chain::{heading_of, inertial_from_geographic};
+
+    /// The folded G(K) is (11) of the full `C^h_c` of (10), to rounding.
+    #[test]
+    fn folded_heading_is_the_heading_of_the_full_attitude() {
+        let c_i_h = inertial_from_geographic(1.046, 0.53, 2.3);
+        let h1_i = Vec3::<Inertial>::new(0.01, -0.02, -1.0).normalize();
+        let h1_c = Vec3::<Body>::new(0.3, -0.8, 0.5).normalize();
+        let h2_i = Vec3::<Inertial>::new(1.0, 0.0, 0.0);
+        let t = TriadInputs::new(h1_c, &h1_i, &h2_i, &c_i_h, 0.03, -0.08).unwrap();
+        for k in [0.0, 0.4, 1.7, 3.1, 4.6, 6.2] {
+            let full = heading_of(&t.attitude(k).unwrap());
+            let folded = t.heading(k).unwrap();
+            assert!(
+                wrap_pi(full - folded).abs() < 1e-14,
+                "{k}: {full} vs {folded}"
+            );
+        }
     }
 }

@@ -278,6 +278,17 @@ pub fn specific_force_body(
     velocity: &Vec3<Geographic>,
 ) -> Vec3<Body> {
     let g = normal_gravity(position.lat, position.height);
+    specific_force_body_with_gravity(body_from_geographic, g, position, attitude, velocity)
+}
+
+/// [`specific_force_body`] with the normal gravity `g` at the position already at hand.
+pub fn specific_force_body_with_gravity(
+    body_from_geographic: &Dcm<Body, Geographic>,
+    g: f64,
+    position: &Position,
+    attitude: &Attitude,
+    velocity: &Vec3<Geographic>,
+) -> Vec3<Body> {
     let mut f = Vec3::<Geographic>::new(0.0, 0.0, g);
     if velocity.x() != 0.0 || velocity.y() != 0.0 {
         let (s, c) = attitude.course.sin_cos();

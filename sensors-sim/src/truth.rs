@@ -60,7 +60,8 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 
 use crate::motion::{
-    advance_position, body_from_geographic, specific_force_body, Attitude, MotionProfile, Position,
+    advance_position, normal_gravity, specific_force_body_with_gravity, Attitude, MotionProfile,
+    Position,
 };
 use crate::scenario::Scenario;
 use crate::streams::{noise_stream, Stream};
@@ -166,6 +167,8 @@ pub struct TruthModel {
     /// Coefficient random-walk increment σ per working step, deg/h (0: constant).
     walk_sigma: f64,
     walk_rng: ChaCha8Rng,
+    /// Normal gravity at the last (latitude, height), by their bits.
+    gravity: ((u64, u64), f64),
     current: TruthEpoch,
 }
 
@@ -196,6 +199,10 @@ impl TruthModel {
                 * mount_from_case_zero(),
             walk_sigma: walk * (dt / 3600.0).sqrt(),
             walk_rng: noise_stream(scenario.seed, Stream::DriftRandomWalk),
+            gravity: (
+                (position.lat.to_bits(), position.height.to_bits()),
+                normal_gravity(position.lat, position.height),
+            ),
             current: TruthEpoch {
                 step: 0,
                 t_ns: 0,
@@ -227,8 +234,14 @@ impl TruthModel {
             },
         };
         let mut first = model.current;
-        model.set_kinematics(&mut first, 0, &position, &attitude);
-        first.drift_inertial = model.drift(&first, &first.h1_inertial, &first.coefficients_deg_h);
+        let velocity = model.motion.velocity_geographic(attitude.course);
+        model.set_kinematics(&mut first, 0, &position, &attitude, &velocity);
+        first.drift_inertial = model.drift(
+            &first,
+            &first.h1_inertial,
+            &first.coefficients_deg_h,
+            &first.specific_force_case_g(),
+        );
         model.current = first;
         model
     }
@@ -256,15 +269,18 @@ impl TruthModel {
         let attitude = self.motion.attitude(t_s);
         let velocity = self.motion.velocity_geographic(attitude.course);
         let position = advance_position(&current.position(), &current.velocity, &velocity, self.dt);
-
-        let mut next = *current;
-        self.set_kinematics(&mut next, step, &position, &attitude);
-
-        // Heun on the rotation rate, coefficients held over the step.
         let h0 = current.h1_inertial;
         let w0 = current.drift_inertial;
+        let coefficients = current.coefficients_deg_h;
+
+        // The new epoch is built in place: the previous one is no longer needed.
+        let mut next = self.current;
+        self.set_kinematics(&mut next, step, &position, &attitude, &velocity);
+        let n_case = next.specific_force_case_g();
+
+        // Heun on the rotation rate, coefficients held over the step.
         let predicted = rotate(&h0, &w0.v, self.dt);
-        let w1 = self.drift(&next, &predicted, &current.coefficients_deg_h);
+        let w1 = self.drift(&next, &predicted, &coefficients, &n_case);
         next.h1_inertial = rotate(&h0, &(w0.v + w1.v), 0.5 * self.dt);
 
         if self.walk_sigma > 0.0 {
@@ -273,7 +289,8 @@ impl TruthModel {
                 *k += self.walk_sigma * n;
             }
         }
-        next.drift_inertial = self.drift(&next, &next.h1_inertial, &next.coefficients_deg_h);
+        next.drift_inertial =
+            self.drift(&next, &next.h1_inertial, &next.coefficients_deg_h, &n_case);
         self.current = next;
         &self.current
     }
@@ -285,11 +302,12 @@ impl TruthModel {
 
     /// Fills time, attitude, position, the frame chain and the specific force of `epoch`.
     fn set_kinematics(
-        &self,
+        &mut self,
         epoch: &mut TruthEpoch,
         step: u64,
         position: &Position,
         attitude: &Attitude,
+        velocity: &Vec3<Geographic>,
     ) {
         let offset_ns = step * self.period_ns;
         let t_s = offset_ns as f64 * 1e-9;
@@ -303,7 +321,7 @@ impl TruthModel {
             geographic_from_body(attitude.heading, attitude.pitch, attitude.roll);
         let body_from_case: Dcm<Body, Case> =
             Dcm::from_matrix(self.body_from_case_zero * rz(case_angle));
-        let velocity = self.motion.velocity_geographic(attitude.course);
+        let velocity = *velocity;
 
         epoch.step = step;
         epoch.t_ns = t_ns;
@@ -323,8 +341,14 @@ impl TruthModel {
         epoch.geographic_from_body = geographic_from_body;
         epoch.body_from_case = body_from_case;
         epoch.inertial_from_case = inertial_from_geographic * geographic_from_body * body_from_case;
-        epoch.specific_force_body = specific_force_body(
-            &body_from_geographic(attitude),
+        // Normal gravity changes only with the position (not at all when moored).
+        let key = (position.lat.to_bits(), position.height.to_bits());
+        if self.gravity.0 != key {
+            self.gravity = (key, normal_gravity(position.lat, position.height));
+        }
+        epoch.specific_force_body = specific_force_body_with_gravity(
+            &geographic_from_body.transpose(),
+            self.gravity.1,
             position,
             attitude,
             &velocity,
@@ -333,11 +357,13 @@ impl TruthModel {
 
     /// The true drift ω^i (9) at the chain of `epoch` for spin axis `h1` and coefficients
     /// `coefficients` (deg/h).
+    /// `n_case` is `epoch.specific_force_case_g()`.
     fn drift(
         &self,
         epoch: &TruthEpoch,
         h1: &Vec3<Inertial>,
         coefficients: &[f64; N_COEFFS],
+        n_case: &Vec3<Case>,
     ) -> Vec3<Inertial> {
         let h_case = epoch.inertial_from_case.transpose() * *h1;
         drift_inertial(
@@ -345,7 +371,7 @@ impl TruthModel {
             coefficients,
             &epoch.c_enh_deg_h,
             &h_case,
-            &epoch.specific_force_case_g(),
+            n_case,
             &epoch.inertial_from_case,
             &epoch.inertial_from_geographic,
         )

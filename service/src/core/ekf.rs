@@ -186,7 +186,16 @@ impl Covariance {
         for j in 0..NP {
             gp[2 + j] += gb[j];
         }
-        let mut v = (gp * self.p * gp.transpose())[0];
+        // gp P gpᵀ over the columns of P (column-major storage), on plain slices.
+        let gp: [f64; N] = gp.into();
+        let mut v = 0.0;
+        for (col, gj) in self.p.as_slice().chunks_exact(N).zip(&gp) {
+            let mut dot = 0.0;
+            for (pij, gi) in col.iter().zip(&gp) {
+                dot += pij * gi;
+            }
+            v += gj * dot;
+        }
         for i in 0..N {
             v += g[i] * g[i] * self.q[i] * self.elapsed_s;
         }

@@ -11,10 +11,10 @@
 use super::ekf::{chi2_threshold, Covariance, ProcessNoise, UpdateError};
 use super::inputs::{AidingInput, EsgInput, HeadingAid, Position};
 use super::model::{
-    calibration_jacobian, calibration_measurement, calibration_noise_jacobian, drift_jacobian,
-    dynamics_rows, heading_gradient, heading_sensitivity, mapped_drift, position_sigmas_rad,
-    quasi_inertial_frame, vertical_jacobian, vertical_measurement, vertical_noise_jacobian, Epoch,
-    Estimate, HeadingSensitivity, NoiseSigmas,
+    calibration_jacobian, calibration_measurement, calibration_noise_jacobian,
+    drift_and_jacobian_in, dynamics_rows, heading_gradient, heading_sensitivity_in,
+    position_sigmas_rad, quasi_inertial_frame, vertical_jacobian, vertical_measurement,
+    vertical_noise_jacobian, Epoch, EpochFrames, Estimate, HeadingSensitivity, NoiseSigmas,
 };
 use super::state::{StateRow, StateVector, C_ENH, DELTA, H1, H3, K0, N};
 use esg_model::chain::geographic_from_body;
@@ -635,7 +635,8 @@ impl<M: DriftModel> Estimator<M> {
         }
         self.fresh_reference = None;
 
-        let triad = epoch.triad_inputs(&self.est)?;
+        let frames = EpochFrames::new(&epoch, &self.est)?;
+        let triad = &frames.triad;
         // Own heading: the fixed point of §4, started from the last solution.
         let guess = self
             .own_heading
@@ -660,16 +661,17 @@ impl<M: DriftModel> Estimator<M> {
         };
         let heading = own;
 
-        let sens = heading_sensitivity(&self.est, &epoch, &self.int, own)?;
+        let sens = heading_sensitivity_in(&frames, &self.est, &epoch, &self.int, own)?;
         let grad = heading_gradient(&sens, true);
-        self.omega = mapped_drift(&self.model, &self.est, &epoch, mapping_heading);
-        let drift_jac = drift_jacobian(
+        let (omega, drift_jac) = drift_and_jacobian_in(
             &self.model,
+            &frames,
             &self.est,
             &epoch,
             mapping_heading,
             correction.then_some(&grad),
         );
+        self.omega = omega;
         self.f_rows = dynamics_rows(&drift_jac, &self.omega, &self.est.h1, &self.int);
         self.geometry = Some(StepGeometry {
             epoch,

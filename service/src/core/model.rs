@@ -144,6 +144,73 @@ impl Epoch {
     }
 }
 
+/// What the functions of one working step share, built once per step from the epoch and the
+/// estimate: `C^i_h`, the level part `Rx(θ) Ry(γ)` of `C^h_c`, the measured spin axis through
+/// δ̂ and its derivative, and the triad inputs. The functions of `(est, epoch)` below build it
+/// themselves; the working step builds it once and calls their `_in` forms.
+#[derive(Debug, Clone, Copy)]
+pub struct EpochFrames {
+    /// `C^i_h`.
+    pub inertial_from_geographic: Dcm<Inertial, Geographic>,
+    /// `Rx(θ) Ry(γ)`: `C^h_c = Rz(−K) Rx(θ) Ry(γ)`.
+    level_from_body: Matrix3<f64>,
+    /// `Rx(−θ)` and `Ry(−γ)`.
+    rx_minus_pitch: Matrix3<f64>,
+    ry_minus_roll: Matrix3<f64>,
+    /// `C^kp_kn(δ̂) = R(δ̂)`.
+    case_from_pickoff: Matrix3<f64>,
+    /// `h^kp`, the measured spin axis in case axes.
+    pub spin_axis_case: Vec3<Case>,
+    /// `∂h^kp/∂δ̂`.
+    spin_axis_case_by_misalignment: Matrix3<f64>,
+    /// The triad inputs of (10).
+    pub triad: TriadInputs,
+}
+
+impl EpochFrames {
+    /// The frames of `epoch` for the estimate `est`.
+    pub fn new(epoch: &Epoch, est: &Estimate) -> Result<Self, TriadError> {
+        let c_i_h = epoch.inertial_from_geographic();
+        let (rx_pitch, ry_roll) = (rx(epoch.pitch), ry(epoch.roll));
+        let level_from_body = rx_pitch * ry_roll;
+        let delta = Vector3::from_row_slice(&est.misalignment);
+        let case_from_pickoff = rotation_from_vector(&delta);
+        let h = Vec3::<Case>::from_vector((case_from_pickoff * epoch.h1_pickoff.v).normalize());
+        let h1_body = epoch.body_from_case * h;
+        let triad = TriadInputs::with_level_from_body(
+            h1_body,
+            &est.h1,
+            &H2_INERTIAL,
+            &c_i_h,
+            epoch.pitch,
+            epoch.roll,
+            &level_from_body,
+        )?;
+        Ok(Self {
+            inertial_from_geographic: c_i_h,
+            level_from_body,
+            rx_minus_pitch: rx_pitch.transpose(),
+            ry_minus_roll: ry_roll.transpose(),
+            case_from_pickoff,
+            spin_axis_case: h,
+            spin_axis_case_by_misalignment: -skew(&h.v) * left_jacobian(&delta),
+            triad,
+        })
+    }
+
+    /// `C^h_c` at heading `k`: `Rz(−k) Rx(θ) Ry(γ)`.
+    fn geographic_from_body(&self, k: f64) -> Matrix3<f64> {
+        let (s, c) = k.sin_cos();
+        let l = &self.level_from_body;
+        let mut m = *l;
+        for j in 0..3 {
+            m[(0, j)] = c * l[(0, j)] + s * l[(1, j)];
+            m[(1, j)] = -s * l[(0, j)] + c * l[(1, j)];
+        }
+        m
+    }
+}
+
 /// Where the heading that builds h2^c (4) and maps the drift (9) comes from.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum AttitudeSource {
@@ -224,21 +291,6 @@ fn spin_axis_case_by_misalignment(h: &Vec3<Case>, misalignment: &[f64; 3]) -> Ma
     -skew(&h.v) * left_jacobian(&Vector3::from_row_slice(misalignment))
 }
 
-/// The rotation θ of a triad (6) in its own frame for changes `da`, `db` of its two vectors.
-fn triad_rotation(
-    a: &Vector3<f64>,
-    b: &Vector3<f64>,
-    da: &Vector3<f64>,
-    db: &Vector3<f64>,
-) -> Vector3<f64> {
-    let c = a.cross(b);
-    let sin_b = c.norm();
-    let cos_b = a.dot(b);
-    let q1 = c / sin_b;
-    let q3 = q1.cross(a);
-    q1 * q3.dot(da) + a * ((q1.dot(db) - cos_b * q1.dot(da)) / sin_b) - q3 * q1.dot(da)
-}
-
 /// `dK/dε` for a small rotation ε (geographic axes) of `C^h_c`: (11) differentiated.
 fn heading_by_rotation(c_h_c: &Dcm<Geographic, Body>) -> Vector3<f64> {
     let b = c_h_c.m.column(1);
@@ -266,44 +318,73 @@ pub fn heading_sensitivity(
     int: &Dcm<QuasiInertial, Inertial>,
     k_h2: f64,
 ) -> Result<HeadingSensitivity, TriadError> {
-    let t = epoch.triad_inputs(est)?;
-    let c_h_c = t.attitude(k_h2)?;
+    heading_sensitivity_in(&EpochFrames::new(epoch, est)?, est, epoch, int, k_h2)
+}
+
+/// The rotation θ of a triad (6) for changes `da`, `db` of its two vectors a, b,
+/// `θ = q1 (q3·da) + a (q1·db − cos β q1·da)/sin β − q3 (q1·da)`, seen through `u`: the two
+/// linear forms of `u · θ = wa · da + wb · db`.
+fn triad_rotation_forms(
+    a: &Vector3<f64>,
+    b: &Vector3<f64>,
+    u: &Vector3<f64>,
+) -> (Vector3<f64>, Vector3<f64>) {
+    let c = a.cross(b);
+    let sin_b = c.norm();
+    let cos_b = a.dot(b);
+    let q1 = c / sin_b;
+    let q3 = q1.cross(a);
+    // u·θ = (u·q1)(q3·da) + (u·a)(q1·db − cos β q1·da)/sin β − (u·q3)(q1·da).
+    let (uq1, ua, uq3) = (u.dot(&q1), u.dot(a), u.dot(&q3));
+    let wa = q3 * uq1 - q1 * (ua * cos_b / sin_b + uq3);
+    let wb = q1 * (ua / sin_b);
+    (wa, wb)
+}
+
+/// [`heading_sensitivity`] with the frames of the step.
+pub fn heading_sensitivity_in(
+    frames: &EpochFrames,
+    est: &Estimate,
+    epoch: &Epoch,
+    int: &Dcm<QuasiInertial, Inertial>,
+    k_h2: f64,
+) -> Result<HeadingSensitivity, TriadError> {
+    let t = &frames.triad;
+    let solution = t.solve(k_h2)?;
+    let c_h_c = solution.attitude;
     let g = heading_by_rotation(&c_h_c);
     let c_h_i = t.geographic_from_inertial;
-    let a_i = est.h1.v;
-    let b_i = H2_INERTIAL.v;
-    let h_kp = epoch.spin_axis_case(&est.misalignment);
     let a_c = t.h1_body.v;
-    let b_c = t.h2_body(k_h2).v;
-    let zero = Vector3::zeros();
-    // ε = C^h_i θ_i − C^h_c θ_c.
-    let by_inertial = |da: Vector3<f64>| g.dot(&(c_h_i.m * triad_rotation(&a_i, &b_i, &da, &zero)));
-    let by_body_a = |da: Vector3<f64>| -g.dot(&(c_h_c.m * triad_rotation(&a_c, &b_c, &da, &zero)));
-    let by_body_b = |db: Vector3<f64>| -g.dot(&(c_h_c.m * triad_rotation(&a_c, &b_c, &zero, &db)));
+    let b_c = solution.h2_body.v;
+    // ε = C^h_i θ_i − C^h_c θ_c, seen through g: linear forms on the changes of the triad
+    // vectors in inertial axes (a only: h2^i is fixed) and in body axes (a and b).
+    let (wa_i, _) = triad_rotation_forms(&est.h1.v, &H2_INERTIAL.v, &(c_h_i.m.transpose() * g));
+    let (wa_c, wb_c) = triad_rotation_forms(&a_c, &b_c, &-(c_h_c.m.transpose() * g));
 
     let mut by_state = StateRow::zeros();
     let (v1, v3) = spin_axis_directions(&est.h1, int);
-    by_state[H1] = by_inertial(v1);
-    by_state[H3] = by_inertial(v3);
-    let dh_dd = epoch.body_from_case.m * spin_axis_case_by_misalignment(&h_kp, &est.misalignment);
+    by_state[H1] = wa_i.dot(&v1);
+    by_state[H3] = wa_i.dot(&v3);
+    // ∂h1^c/∂δ̂ = C^c_kp ∂h^kp/∂δ̂: the form through C^c_kp first.
+    let wa_case = epoch.body_from_case.m.transpose() * wa_c;
+    let by_delta = frames.spin_axis_case_by_misalignment.transpose() * wa_case;
     for j in 0..3 {
-        by_state[DELTA + j] = by_body_a(dh_dd.column(j).into_owned());
+        by_state[DELTA + j] = by_delta[j];
     }
     // h2^c = Ry(−γ) Rx(−θ) Rz(K') h2^h.
-    let h2_h = t.h2_geographic.v;
-    let (ryi, rxi, rzk) = (ry(-epoch.roll), rx(-epoch.pitch), rz(k_h2));
-    let by_h2_heading = by_body_b(ryi * rxi * Vector3::z().cross(&(rzk * h2_h)));
-    let by_roll = by_body_b(-Vector3::y().cross(&b_c));
-    let by_pitch = by_body_b(-(ryi * Vector3::x().cross(&(rxi * rzk * h2_h))));
-    // Pickoff noise: h^kn → R(φ) h^kn, so h1^c changes by −C^c_kn [h^kn×] φ.
-    let c_c_kn =
-        epoch.body_from_case.m * rotation_from_vector(&Vector3::from_row_slice(&est.misalignment));
-    let dh_dphi = -c_c_kn * skew(&epoch.h1_pickoff.v);
-    let by_pickoff = [0, 1, 2].map(|j| by_body_a(dh_dphi.column(j).into_owned()));
+    let rzk_h2 = solution.h2_level;
+    let (ryi, rxi) = (&frames.ry_minus_roll, &frames.rx_minus_pitch);
+    let by_h2_heading = wb_c.dot(&(ryi * (rxi * Vector3::new(-rzk_h2.y, rzk_h2.x, 0.0))));
+    let by_roll = wb_c.dot(&-Vector3::y().cross(&b_c));
+    let by_pitch = wb_c.dot(&-(ryi * Vector3::x().cross(&(rxi * rzk_h2))));
+    // Pickoff noise: h^kn → R(φ) h^kn, so h1^c changes by −C^c_kn [h^kn×] φ; the form
+    // r · (−[h^kn×] φ) = φ · (h^kn × r).
+    let r = frames.case_from_pickoff.transpose() * wa_case;
+    let by_pickoff = epoch.h1_pickoff.v.cross(&r);
     Ok(HeadingSensitivity {
         by_state,
         by_h2_heading,
-        by_pickoff,
+        by_pickoff: [by_pickoff.x, by_pickoff.y, by_pickoff.z],
         by_roll_pitch: [by_roll, by_pitch],
     })
 }
@@ -328,34 +409,82 @@ pub fn drift_jacobian<M: DriftModel>(
     dk_dx: Option<&StateRow>,
 ) -> SMatrix<f64, 3, N> {
     let c_i_h = epoch.inertial_from_geographic();
-    let c_i_c = c_i_h * geographic_from_body(k, epoch.pitch, epoch.roll);
-    let c_i_kp = (c_i_c * epoch.body_from_case).m;
+    let c_i_kp =
+        (c_i_h * geographic_from_body(k, epoch.pitch, epoch.roll)).m * epoch.body_from_case.m;
     let h = epoch.spin_axis_case(&est.misalignment);
+    let dh_dd = spin_axis_case_by_misalignment(&h, &est.misalignment);
+    drift_jacobian_of(model, est, epoch, &c_i_h.m, &c_i_kp, &h.v, &dh_dd, dk_dx).1
+}
+
+/// The mapped drift ω^i (9) and ∂ω^i/∂x at mapping heading `k`, sharing the frames of the step
+/// ([`mapped_drift`], [`drift_jacobian`]).
+pub fn drift_and_jacobian_in<M: DriftModel>(
+    model: &M,
+    frames: &EpochFrames,
+    est: &Estimate,
+    epoch: &Epoch,
+    k: f64,
+    dk_dx: Option<&StateRow>,
+) -> (Vec3<Inertial>, SMatrix<f64, 3, N>) {
+    let c_i_h = frames.inertial_from_geographic.m;
+    let c_i_kp = c_i_h * frames.geographic_from_body(k) * epoch.body_from_case.m;
+    drift_jacobian_of(
+        model,
+        est,
+        epoch,
+        &c_i_h,
+        &c_i_kp,
+        &frames.spin_axis_case.v,
+        &frames.spin_axis_case_by_misalignment,
+        dk_dx,
+    )
+}
+
+/// ω^i and ∂ω^i/∂x from `C^i_h`, `C^i_kp`, h^kp and ∂h^kp/∂δ̂. The model is linear in its
+/// coefficients (the contract of [`DriftModel`]): ω^kp is the basis summed with them.
+#[allow(clippy::too_many_arguments)]
+fn drift_jacobian_of<M: DriftModel>(
+    model: &M,
+    est: &Estimate,
+    epoch: &Epoch,
+    c_i_h: &Matrix3<f64>,
+    c_i_kp: &Matrix3<f64>,
+    h: &Vector3<f64>,
+    dh_dd: &Matrix3<f64>,
+    dk_dx: Option<&StateRow>,
+) -> (Vec3<Inertial>, SMatrix<f64, 3, N>) {
     let n = epoch.n_case.v;
-    let basis = model.basis(&h.v, &n);
-    let p = Matrix3::identity() - h.v * h.v.transpose();
+    let basis = model.basis(h, &n);
+    let mut w = Vector3::zeros();
+    for (f, k) in basis.iter().zip(&est.coefficients) {
+        w += f * *k;
+    }
+    let w = w * RAD_S_PER_DEG_H;
+    let w_case_i = c_i_kp * perpendicular(&w, h);
+    let omega = Vec3::from_vector(
+        w_case_i + c_i_h * (Vector3::from_row_slice(&est.c_enh) * RAD_S_PER_DEG_H),
+    );
+    let p = Matrix3::identity() - h * h.transpose();
+    let c_i_kp_p = c_i_kp * p * RAD_S_PER_DEG_H;
     let mut jac = SMatrix::<f64, 3, N>::zeros();
     for (j, f) in basis.iter().enumerate() {
-        jac.set_column(K0 + j, &(c_i_kp * p * f * RAD_S_PER_DEG_H));
+        jac.set_column(K0 + j, &(c_i_kp_p * f));
     }
-    let w = model.drift(&est.coefficients, &h.v, &n);
-    let jh = model.jacobian_h(&est.coefficients, &h.v, &n) * RAD_S_PER_DEG_H;
+    let jh = model.jacobian_h(&est.coefficients, h, &n) * RAD_S_PER_DEG_H;
     // ∂ω⊥/∂h = P⊥ J − (ωᵀh) I − h ωᵀ, through ∂h/∂δ̂ (§5.2 M_δ).
-    let m_delta = (p * jh - Matrix3::identity() * w.dot(&h.v) - h.v * w.transpose())
-        * spin_axis_case_by_misalignment(&h, &est.misalignment);
+    let m_delta = (p * jh - Matrix3::identity() * w.dot(h) - h * w.transpose()) * dh_dd;
     let d = c_i_kp * m_delta;
     for j in 0..3 {
         jac.set_column(DELTA + j, &d.column(j).into_owned());
-        jac.set_column(C_ENH + j, &(c_i_h.m.column(j) * RAD_S_PER_DEG_H));
+        jac.set_column(C_ENH + j, &(c_i_h.column(j) * RAD_S_PER_DEG_H));
     }
     if let Some(dk) = dk_dx {
         // Rotation of the case-mapped drift about the vertical: dω/dK = −H^i × ω_case^i.
-        let w_case_i = c_i_kp * perpendicular(&w, &h.v);
-        let up = c_i_h.m.column(2).into_owned();
+        let up = c_i_h.column(2).into_owned();
         let dw_dk = -up.cross(&w_case_i);
         jac += dw_dk * dk;
     }
-    jac
+    (omega, jac)
 }
 
 /// The two non-zero rows of F (18): Δh' = Δω × ĥ + ω × Δh, in int axes 1 and 3.
@@ -365,19 +494,15 @@ pub fn dynamics_rows(
     h1: &Vec3<Inertial>,
     int: &Dcm<QuasiInertial, Inertial>,
 ) -> SMatrix<f64, 2, N> {
-    let dw = int.m * drift_jac;
     let h = int.m * h1.v;
     let w = int.m * omega.v;
     let (v1, v3) = spin_axis_directions(h1, int);
     let dh = [int.m * v1, int.m * v3];
-    let mut f = SMatrix::<f64, 2, N>::zeros();
-    // (Δω × h) and (ω × Δh), components 1 and 3 of int.
-    let sk_h = -skew(&h);
-    let lin = sk_h * dw;
-    for c in 0..N {
-        f[(0, c)] = lin[(0, c)];
-        f[(1, c)] = lin[(2, c)];
-    }
+    // (Δω × h) and (ω × Δh), components 1 and 3 of int: rows 0 and 2 of −[h×] C^int_i
+    // applied to ∂ω^i/∂x.
+    let sk_int = -skew(&h) * int.m;
+    let rows = SMatrix::<f64, 2, 3>::from_rows(&[sk_int.row(0), sk_int.row(2)]);
+    let mut f = rows * drift_jac;
     for (c, idx) in [H1, H3].into_iter().enumerate() {
         let x = w.cross(&dh[c]);
         f[(0, idx)] += x[0];
