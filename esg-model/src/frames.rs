@@ -254,10 +254,27 @@ pub fn rotate_by_vector(phi: &Vector3<f64>, v: &Vector3<f64>) -> Vector3<f64> {
         )
     } else {
         let a = a2.sqrt();
-        (a.sin() / a, (1.0 - a.cos()) / a2)
+        let (s, c) = a.sin_cos();
+        (s / a, (1.0 - c) / a2)
     };
     let cross = phi.cross(v);
     v + cross * s + phi.cross(&cross) * c
+}
+
+/// [`rotation_from_vector`] and [`left_jacobian`] of the same `phi`, with one sincos.
+pub fn rotation_and_left_jacobian(phi: &Vector3<f64>) -> (Matrix3<f64>, Matrix3<f64>) {
+    let a = phi.norm();
+    if a < 1e-6 {
+        return (rotation_from_vector(phi), left_jacobian(phi));
+    }
+    let k = skew(phi);
+    let kk = k * k;
+    let (s, c) = a.sin_cos();
+    let a2 = a * a;
+    (
+        Matrix3::identity() + k * (s / a) + kk * ((1.0 - c) / a2),
+        Matrix3::identity() + k * ((1.0 - c) / a2) + kk * ((a - s) / (a2 * a)),
+    )
 }
 
 /// Left Jacobian of SO(3) at `phi`: `R(phi + dphi) ≈ R(J_l dphi) R(phi)`.

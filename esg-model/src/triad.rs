@@ -117,6 +117,23 @@ impl HeadingMap {
         self.h2_cos * c + self.h2_sin * s + self.h2_fixed
     }
 
+    /// G(K) − K in [−π, π) for the measured axis `a` = h1^c at the turn K: the angle of
+    /// `C^h_c e_y` turned back by K, `atan2(x cos K − y sin K, y cos K + x sin K)` with
+    /// (x, y) its East and North components; near the fixed point by the series of atan.
+    fn offset(&self, a: &Vector3<f64>, k: &Turn) -> Result<f64, TriadError> {
+        let b = self.h2_body(k.sin, k.cos);
+        let n = a.cross(&b);
+        let sin_beta = n.norm();
+        if sin_beta < 1e-6 {
+            return Err(TriadError::Degenerate { sin_beta });
+        }
+        let q1 = n / sin_beta;
+        let column = Vector3::new(q1.y, a.y, q1.z * a.x - q1.x * a.z);
+        let [r0, r1] = &self.geographic_from_triad_rows;
+        let (x, y) = (r0.dot(&column), r1.dot(&column));
+        Ok(small_atan2(x * k.cos - y * k.sin, y * k.cos + x * k.sin))
+    }
+
     /// G(K) for the measured axis `a` = h1^c.
     fn heading(&self, a: &Vector3<f64>, heading_for_h2: f64) -> Result<f64, TriadError> {
         let (s, c) = heading_for_h2.sin_cos();
@@ -133,6 +150,51 @@ impl HeadingMap {
         Ok(crate::earth::wrap_two_pi(
             r0.dot(&column).atan2(r1.dot(&column)),
         ))
+    }
+}
+
+/// An angle with its sine and cosine, carried along as the angle moves by small steps.
+#[derive(Debug, Clone, Copy)]
+struct Turn {
+    angle: f64,
+    sin: f64,
+    cos: f64,
+}
+
+impl Turn {
+    fn new(angle: f64) -> Self {
+        let (sin, cos) = angle.sin_cos();
+        Self { angle, sin, cos }
+    }
+
+    /// The turn to `angle`: by the addition theorem with the series of sin and cos of the
+    /// change when it is below 1e-3 rad (exact in f64 there: the first term left out is
+    /// below 3e-29), directly otherwise.
+    fn to(&self, angle: f64) -> Self {
+        let d = wrap_pi(angle - self.angle);
+        if d.abs() >= 1e-3 {
+            return Self::new(angle);
+        }
+        let d2 = d * d;
+        let sd = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0)));
+        let cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0));
+        Self {
+            angle,
+            sin: self.sin * cd + self.cos * sd,
+            cos: self.cos * cd - self.sin * sd,
+        }
+    }
+}
+
+/// `atan2(u, v)`, by the series of atan(u/v) when |u/v| < 1e-3 and v > 0 (exact in f64
+/// there: the first term left out is below 2e-28 relative).
+fn small_atan2(u: f64, v: f64) -> f64 {
+    if v > 0.0 && u.abs() < 1e-3 * v {
+        let t = u / v;
+        let t2 = t * t;
+        t * (1.0 - t2 * (1.0 / 3.0 - t2 * (1.0 / 5.0 - t2 / 7.0)))
+    } else {
+        u.atan2(v)
     }
 }
 
@@ -246,11 +308,14 @@ impl TriadInputs {
     /// Correction mode: the fixed point K = G(K), started from `guess`, by Steffensen's
     /// (Aitken-accelerated) iteration; the plain map contracts only with ≈ sin²φ.
     pub fn heading_fixed_point(&self, guess: f64) -> Result<FixedPoint, TriadError> {
-        let mut k = guess;
+        // Each evaluation gives G(k) − k directly ([`HeadingMap::offset`]); the sine and
+        // cosine of the next k follow from the last ones by the small change ([`Turn::to`]).
+        let a = &self.h1_body.v;
+        let mut k = Turn::new(guess);
         let mut evaluations = 0;
         for _ in 0..20 {
-            let g1 = self.heading(k)?;
-            let d1 = wrap_pi(g1 - k);
+            let d1 = self.map.offset(a, &k)?;
+            let g1 = crate::earth::wrap_two_pi(k.angle + d1);
             evaluations += 1;
             if d1.abs() < FIXED_POINT_TOL {
                 return Ok(FixedPoint {
@@ -258,15 +323,17 @@ impl TriadInputs {
                     evaluations,
                 });
             }
-            let g2 = self.heading(g1)?;
-            let d2 = wrap_pi(g2 - g1);
+            let at_g1 = k.to(g1);
+            let d2 = self.map.offset(a, &at_g1)?;
+            let g2 = crate::earth::wrap_two_pi(g1 + d2);
             evaluations += 1;
             let denom = d2 - d1;
-            k = if d2.abs() < FIXED_POINT_TOL || denom.abs() < 1e-300 {
+            let next = if d2.abs() < FIXED_POINT_TOL || denom.abs() < 1e-300 {
                 g2
             } else {
-                crate::earth::wrap_two_pi(k - d1 * d1 / denom)
+                crate::earth::wrap_two_pi(k.angle - d1 * d1 / denom)
             };
+            k = at_g1.to(next);
         }
         Err(TriadError::NoConvergence {
             iterations: evaluations,

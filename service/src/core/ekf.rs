@@ -120,11 +120,18 @@ impl Covariance {
     /// two non-zero rows of F.
     pub fn accumulate(&mut self, f: &SMatrix<f64, 2, N>, dt: f64) {
         let a = f.fixed_view::<2, 2>(0, 0).into_owned();
-        let b = f.fixed_view::<2, NP>(0, 2).into_owned();
         // F² = [[A², A B], [0, 0]].
         let aj = Matrix2::identity() + a * dt + a * a * (dt * dt * 0.5);
-        let bj = (Matrix2::identity() + a * (dt * 0.5)) * b * dt;
-        self.phi_b = aj * self.phi_b + bj;
+        // B_j = (E + A dT/2) B dT and Φ_b ← A_j Φ_b + B_j, column by column (2 × 2 blocks).
+        let m = Matrix2::identity() + a * (dt * 0.5);
+        for j in 0..NP {
+            let (b0, b1) = (f[(0, 2 + j)], f[(1, 2 + j)]);
+            let (p0, p1) = (self.phi_b[(0, j)], self.phi_b[(1, j)]);
+            let bj0 = (m[(0, 0)] * b0 + m[(0, 1)] * b1) * dt;
+            let bj1 = (m[(1, 0)] * b0 + m[(1, 1)] * b1) * dt;
+            self.phi_b[(0, j)] = aj[(0, 0)] * p0 + aj[(0, 1)] * p1 + bj0;
+            self.phi_b[(1, j)] = aj[(1, 0)] * p0 + aj[(1, 1)] * p1 + bj1;
+        }
         self.phi_a = aj * self.phi_a;
         self.elapsed_s += dt;
     }
@@ -186,16 +193,7 @@ impl Covariance {
         for j in 0..NP {
             gp[2 + j] += gb[j];
         }
-        // gp P gpᵀ over the columns of P (column-major storage), on plain slices.
-        let gp: [f64; N] = gp.into();
-        let mut v = 0.0;
-        for (col, gj) in self.p.as_slice().chunks_exact(N).zip(&gp) {
-            let mut dot = 0.0;
-            for (pij, gi) in col.iter().zip(&gp) {
-                dot += pij * gi;
-            }
-            v += gj * dot;
-        }
+        let mut v = (gp * self.p * gp.transpose())[0];
         for i in 0..N {
             v += g[i] * g[i] * self.q[i] * self.elapsed_s;
         }

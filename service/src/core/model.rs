@@ -9,8 +9,8 @@ use esg_model::chain::{body_from_case, geographic_from_body, inertial_from_geogr
 use esg_model::drift_model::{perpendicular, DriftModel, N_COEFFS};
 use esg_model::earth::{radii_of_curvature, sidereal_angle, RAD_S_PER_DEG_H};
 use esg_model::frames::{
-    left_jacobian, rotation_from_vector, rx, ry, rz, skew, Body, Case, Dcm, Geographic, Inertial,
-    Pickoff, QuasiInertial, Vec3,
+    left_jacobian, rotation_and_left_jacobian, rotation_from_vector, rx, ry, rz, skew, Body, Case,
+    Dcm, Geographic, Inertial, Pickoff, QuasiInertial, Vec3,
 };
 use esg_model::gyro::H2_INERTIAL;
 use esg_model::triad::{triad, FixedPoint, TriadError, TriadInputs};
@@ -174,7 +174,7 @@ impl EpochFrames {
         let (rx_pitch, ry_roll) = (rx(epoch.pitch), ry(epoch.roll));
         let level_from_body = rx_pitch * ry_roll;
         let delta = Vector3::from_row_slice(&est.misalignment);
-        let case_from_pickoff = rotation_from_vector(&delta);
+        let (case_from_pickoff, left_jacobian_of_delta) = rotation_and_left_jacobian(&delta);
         let h = Vec3::<Case>::from_vector((case_from_pickoff * epoch.h1_pickoff.v).normalize());
         let h1_body = epoch.body_from_case * h;
         let triad = TriadInputs::with_level_from_body(
@@ -193,7 +193,7 @@ impl EpochFrames {
             ry_minus_roll: ry_roll.transpose(),
             case_from_pickoff,
             spin_axis_case: h,
-            spin_axis_case_by_misalignment: -skew(&h.v) * left_jacobian(&delta),
+            spin_axis_case_by_misalignment: -skew(&h.v) * left_jacobian_of_delta,
             triad,
         })
     }

@@ -1,16 +1,23 @@
 //! `runtime.wait_strategy = "hybrid"`: for a producer at the known working rate. The loop
-//! locks onto the producer's period ([`Phase`], from the samples' `publish_mono_ns`), sleeps
-//! (signal-aware, `Node::wait`) until a lead before the next sample is due, polls the
-//! subscriber until the same lead after, then falls back to the WaitSet of the event strategy
-//! with a short timeout (zero when the poll found the sample: the WaitSet still drains the
-//! listeners, keeps its deadlines and reports the status period). A backlog (more than one
-//! sample at once, e.g. `--speed max`) or a sample later than the window skips the sleep.
+//! locks onto the producer's period ([`Phase`], from the samples' `publish_mono_ns`, the
+//! producer's CLOCK_MONOTONIC on this host), sleeps **in the WaitSet** until a lead before the
+//! next sample is due, polls the subscriber until the same lead after, then falls back to the
+//! WaitSet of the event strategy with a timeout of one period (zero when the poll found the
+//! sample: the WaitSet still drains the listeners, keeps its deadlines and reports the status
+//! period).
+//!
+//! Sleeping in the WaitSet (not `Node::wait`) means that whatever comes during the sleep wakes
+//! the loop at once: a sample earlier than predicted (a producer faster than the working rate,
+//! `--speed max`), the aiding, a control request, the status period, a deadline or a signal.
+//! An ESG sample taken on such a wake-up is processed as in the event strategy. A backlog (more
+//! than one sample at once) or a sample later than the window skips the sleep.
 //!
 //! The lead is [`LEAD_NS`] plus the recent oversleep of the machine ([`Oversleep`]): a VM
-//! wakes a sleeper 100–300 µs late, bare metal tens of µs.
+//! wakes a sleeper 50–300 µs late, bare metal tens of µs. The poll per sample lasts about the
+//! lead, so at 100 Hz the strategy costs roughly lead / period of a core (2–5 %).
 //!
-//! Latency close to the busy strategy's at a fraction of its CPU while the producer keeps its
-//! rate; otherwise it behaves as the event strategy.
+//! Latency close to the busy strategy's at a few per cent of a core while the producer keeps
+//! its rate; otherwise it behaves as the event strategy.
 
 use core::time::Duration;
 
@@ -18,11 +25,12 @@ use bus_schema::monotonic_ns;
 
 use crate::shell::bus::Bus;
 use crate::shell::processor::Processor;
-use crate::shell::run::{sleep, LoopError, Stop};
+use crate::shell::run::{LoopError, Stop};
 use crate::shell::wait_event::with_waiter;
 
-/// Wake up this long before the next sample is due, and poll until this long after, ns.
-pub const LEAD_NS: u64 = 500_000;
+/// Wake up this long (plus the oversleep estimate) before the next sample is due, and poll
+/// until this long after, ns.
+pub const LEAD_NS: u64 = 150_000;
 
 /// Publications the phase is estimated from.
 const WINDOW: usize = 8;
@@ -31,7 +39,8 @@ const WINDOW: usize = 8;
 pub fn run(bus: &Bus, processor: &mut Processor) -> Result<Stop, LoopError> {
     let config = processor.config().clone();
     let period = config.working_period_ns();
-    let (mut by_poll, mut by_waitset) = (0u64, 0u64);
+    let (mut by_poll, mut by_sleep, mut by_waitset) = (0u64, 0u64, 0u64);
+    tighten_timer_slack();
     let stop = with_waiter(bus, &config, |waiter| {
         let mut phase = Phase::new(period);
         let mut oversleep = Oversleep::default();
@@ -40,20 +49,33 @@ pub fn run(bus: &Bus, processor: &mut Processor) -> Result<Stop, LoopError> {
             let mut polled = 0;
             if let (false, Some(due)) = (backlog, phase.next_due()) {
                 let lead = (LEAD_NS + oversleep.estimate()).min(period / 2);
-                let now = monotonic_ns();
-                // A sample later than the window is the WaitSet's business.
-                if now < due + lead {
-                    let wake_at = due.saturating_sub(lead);
-                    if now < wake_at {
-                        if let Some(stop) = sleep(bus.node(), wake_at - now) {
-                            return Ok(stop);
-                        }
-                        oversleep.record(monotonic_ns().saturating_sub(wake_at));
+                let wake_at = due.saturating_sub(lead);
+                let mut now = monotonic_ns();
+                // Sleep in the WaitSet: anything that comes before `wake_at` is handled now.
+                // A wake-up for something else than an ESG sample sleeps again.
+                let mut taken = 0;
+                while taken == 0 && now < wake_at {
+                    let (wake, stop) = waiter.wait(Duration::from_nanos(wake_at - now))?;
+                    taken = processor.cycle(bus, wake)?;
+                    if let Some(stop) = stop {
+                        return Ok(stop);
                     }
-                    while polled == 0 && monotonic_ns() < due + lead {
-                        polled = processor.poll_inputs(bus)?;
-                        core::hint::spin_loop();
+                    now = monotonic_ns();
+                    if taken == 0 && now >= wake_at {
+                        oversleep.record(now - wake_at);
                     }
+                }
+                if taken > 0 {
+                    by_sleep += taken;
+                    observe(processor, &mut phase);
+                    backlog = taken > 1;
+                    continue;
+                }
+                // Poll the window around the predicted time; a sample later than the window
+                // is the WaitSet's business.
+                while polled == 0 && monotonic_ns() < due + lead {
+                    polled = processor.poll_inputs(bus)?;
+                    core::hint::spin_loop();
                 }
             }
             let timeout = match polled {
@@ -67,16 +89,35 @@ pub fn run(bus: &Bus, processor: &mut Processor) -> Result<Stop, LoopError> {
             if let Some(stop) = stop {
                 return Ok(stop);
             }
-            if let Some(published) = processor.last_esg_publish_mono_ns() {
-                phase.observe(published);
-            }
+            observe(processor, &mut phase);
             backlog = polled > 1 || taken > 1;
         }
     });
     tracing::info!(
-        "hybrid wait: {by_poll} ESG samples taken by polling, {by_waitset} after the WaitSet"
+        "hybrid wait: ESG samples taken {by_poll} by polling, {by_sleep} on waking from the \
+         sleep, {by_waitset} after the WaitSet"
     );
     stop
+}
+
+/// A timer slack of 1 ns for this thread: the default 50 µs would add to every sleep's
+/// lateness and so to the lead.
+fn tighten_timer_slack() {
+    // SAFETY: prctl(PR_SET_TIMERSLACK) takes an integer and touches no memory of ours.
+    let rc = unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, 1 as libc::c_ulong) };
+    if rc != 0 {
+        tracing::debug!(
+            "hybrid wait: timer slack unchanged: {}",
+            std::io::Error::last_os_error()
+        );
+    }
+}
+
+/// The last accepted sample's publication time into the phase.
+fn observe(processor: &Processor, phase: &mut Phase) {
+    if let Some(published) = processor.last_esg_publish_mono_ns() {
+        phase.observe(published);
+    }
 }
 
 /// How late a sleep ends: the largest recent oversleep, forgotten by an eighth per sleep.
@@ -87,7 +128,7 @@ pub struct Oversleep {
 
 impl Oversleep {
     /// Upper bound of a credible oversleep (beyond it the thread was preempted), ns.
-    const CAP_NS: u64 = 2_000_000;
+    const CAP_NS: u64 = 500_000;
 
     /// A sleep ended `late_ns` after its target.
     pub fn record(&mut self, late_ns: u64) {
