@@ -61,7 +61,9 @@ pub fn run(bus: &Bus, processor: &mut Processor) -> Result<Stop, LoopError> {
                         return Ok(stop);
                     }
                     now = monotonic_ns();
-                    if taken == 0 && now >= wake_at {
+                    // Woken at or after `wake_at`: the timer's lateness, whether or not the
+                    // sample came meanwhile (a late wake-up that finds it must widen the lead).
+                    if now >= wake_at {
                         oversleep.record(now - wake_at);
                     }
                 }
