@@ -8,6 +8,7 @@
 # service config follows the scenario). Writes OUT/table.md.
 #
 #   scripts/sensitivity.sh [RUNS=4] [HOURS=12] [OUT=out/sensitivity] [THREADS=2]
+#   (SSGC_BIN=path: the ssgc binary to use, default target/release/ssgc)
 #
 # "Steady state" is the last 40 % of each run (RMS of the 1 Hz heading error over all runs).
 # Modulation off is a period of 1e12 s (the case stands still over the run). 85° itself lies on
@@ -20,7 +21,7 @@ OUT=${3:-out/sensitivity}
 THREADS=${4:-2}
 cd "$(dirname "$0")/.."
 BASE=scenarios/paper-fig3-correction.toml
-SSGC=target/release/ssgc
+SSGC=${SSGC_BIN:-target/release/ssgc}
 [ -x "$SSGC" ] || cargo build --release -p ssgc-client
 mkdir -p "$OUT/scenarios"
 
