@@ -147,13 +147,17 @@ fn accuracy_stays_at_the_baseline() {
         judged.push((key, file, figs));
     }
     let path = baseline_path();
+    let doc = serde_json::json!({
+        "regenerate": "SSGC_UPDATE_BASELINE=1 cargo test --release -p ssgc-client --test mc_baseline",
+        "options": "seeds 1-10, a-priori errors drawn from the prior, 60 s grid, evaluated from 1 h",
+        "scenarios": measured,
+    });
+    let text = serde_json::to_string_pretty(&doc).unwrap() + "\n";
+    // The figures of this run, also when they fail the comparison (for the review).
+    let last = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("mc-baseline-measured.json");
+    let _ = std::fs::write(&last, &text);
     if std::env::var_os("SSGC_UPDATE_BASELINE").is_some() {
-        let doc = serde_json::json!({
-            "regenerate": "SSGC_UPDATE_BASELINE=1 cargo test --release -p ssgc-client --test mc_baseline",
-            "options": "seeds 1-10, a-priori errors drawn from the prior, 60 s grid, evaluated from 1 h",
-            "scenarios": measured,
-        });
-        std::fs::write(&path, serde_json::to_string_pretty(&doc).unwrap() + "\n").unwrap();
+        std::fs::write(&path, text).unwrap();
         eprintln!("baseline written to {}", path.display());
         return;
     }
