@@ -194,19 +194,24 @@ impl AttitudeSolution {
     pub const DEADLINE_MISSED: u32 = 1 << 3;
     /// No heading estimate exists yet (e.g. INIT): `heading_rad`/`heading_sigma_rad` are NaN.
     pub const HEADING_UNAVAILABLE: u32 = 1 << 4;
+    /// The heading is the instrument's best effort but not VALID: the spin axis is near the
+    /// local vertical (the triad carries little azimuth, σ is large) or the fixed point failed.
+    pub const HEADING_DEGRADED: u32 = 1 << 5;
     /// Flag bits defined by this schema version.
     pub const KNOWN_FLAGS: u32 = Self::VALID
         | Self::ESG_STALE
         | Self::AIDING_STALE
         | Self::DEADLINE_MISSED
-        | Self::HEADING_UNAVAILABLE;
+        | Self::HEADING_UNAVAILABLE
+        | Self::HEADING_DEGRADED;
 
     /// True if every bit of `flag` is set.
     pub fn has(&self, flag: u32) -> bool {
         self.flags & flag == flag
     }
 
-    /// VALID, and neither stale ESG nor missing heading: what `ssgc heading` reports as usable.
+    /// VALID, and neither stale ESG nor missing heading: what `ssgc heading` reports as usable
+    /// (a degraded heading is never VALID).
     pub fn is_usable(&self) -> bool {
         self.has(Self::VALID) && self.flags & (Self::ESG_STALE | Self::HEADING_UNAVAILABLE) == 0
     }

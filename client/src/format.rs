@@ -25,12 +25,13 @@ use serde_json::{json, Value};
 /// Arc-minutes per radian.
 pub const ARCMIN_PER_RAD: f64 = 180.0 * 60.0 / std::f64::consts::PI;
 
-const FLAG_NAMES: [(u32, &str); 5] = [
+const FLAG_NAMES: [(u32, &str); 6] = [
     (AttitudeSolution::VALID, "VALID"),
     (AttitudeSolution::ESG_STALE, "ESG_STALE"),
     (AttitudeSolution::AIDING_STALE, "AIDING_STALE"),
     (AttitudeSolution::DEADLINE_MISSED, "DEADLINE_MISSED"),
     (AttitudeSolution::HEADING_UNAVAILABLE, "HEADING_UNAVAILABLE"),
+    (AttitudeSolution::HEADING_DEGRADED, "HEADING_DEGRADED"),
 ];
 
 /// Names of the set flag bits; unknown bits as one hex entry.

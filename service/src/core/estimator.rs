@@ -132,6 +132,12 @@ pub struct StepOutput {
     pub mode_change: Option<ModeChange>,
     /// This step reset the filter covariance.
     pub reset: bool,
+    /// The triad is ill-conditioned (the spin axis near the local vertical, 1 − G_K below
+    /// the tuning's limit) or the fixed point failed: the heading is the instrument's best
+    /// effort, not a valid solution, and the filter maps the drift with the last good one.
+    pub degraded: bool,
+    /// This step re-opened the covariance after a run of gated innovations (lockout).
+    pub recovered: bool,
 }
 
 /// The geometry of the last working step, which the filter linearizes about.
@@ -166,6 +172,16 @@ pub struct FilterTuning {
     pub iterate_above_sigma: f64,
     /// Iterations of the iterated update (1: the plain EKF update).
     pub max_iterations: u32,
+    /// The heading is degraded when 1 − G_K (≈ cos² of the spin axis's elevation in the
+    /// level frame) is below this: cos² 85° by default, the §4 latitude limit.
+    pub min_triad_conditioning: f64,
+    /// Below this 1 − G_K the drift is mapped (9) with the held mean heading instead of the
+    /// fixed point: there the heading error from ĥ1's error, amplified by 1/cos of the spin
+    /// axis's elevation, would feed back into the drift (cos² 80° by default).
+    pub map_min_conditioning: f64,
+    /// Consecutive gated innovations after which the covariance is re-opened (lockout
+    /// recovery); 0 never.
+    pub recover_after_gated: u32,
 }
 
 impl Default for FilterTuning {
@@ -184,9 +200,31 @@ impl Default for FilterTuning {
             gate_probability: 0.9999,
             iterate_above_sigma: 10.0 * ARCMIN,
             max_iterations: 5,
+            min_triad_conditioning: DEFAULT_MIN_TRIAD_CONDITIONING,
+            map_min_conditioning: DEFAULT_MAP_MIN_CONDITIONING,
+            recover_after_gated: 60,
         }
     }
 }
+
+/// cos² 85°: the triad conditioning at the §4 latitude limit for a polar spin axis.
+pub const DEFAULT_MIN_TRIAD_CONDITIONING: f64 = 0.007_596_123_493_895_97;
+
+/// cos² 80°.
+pub const DEFAULT_MAP_MIN_CONDITIONING: f64 = 0.030_153_689_607_045_8;
+
+/// Time constant of the mean heading that maps the drift in an ill-conditioned stretch, s:
+/// long against the yaw of the sea, short against a turn.
+const MEAN_HEADING_TAU_S: f64 = 60.0;
+
+/// Heading σ of the covariance re-opened after a lockout, rad: the coarse start's 2°.
+const RECOVERY_HEADING_SIGMA: f64 = 2.0 * core::f64::consts::PI / 180.0;
+
+/// A new fixed point farther than this plus `MAX_TURN_RATE` × the age of the last good one
+/// from it is another branch of K = G(K), not the vehicle turning, rad.
+const MAX_HEADING_JUMP: f64 = 10.0 * core::f64::consts::PI / 180.0;
+/// rad/s.
+const MAX_TURN_RATE: f64 = 3.0 * core::f64::consts::PI / 180.0;
 
 /// Largest heading 1σ taken from an aiding message, rad (a heading known to ±π is unknown).
 const MAX_HEADING_SIGMA: f64 = core::f64::consts::PI;
@@ -223,6 +261,10 @@ pub struct FilterCounters {
     pub skipped_no_reference: u64,
     /// Filter resets.
     pub resets: u64,
+    /// Working steps whose heading was degraded (ill-conditioned triad or no fixed point).
+    pub degraded_steps: u64,
+    /// Covariance re-opened after a lockout of gated innovations.
+    pub recoveries: u64,
 }
 
 /// A held reference heading: carried between aiding messages by the increments of the
@@ -268,6 +310,15 @@ pub struct Estimator<M: DriftModel = HarmonicDriftModel> {
     pending_mode: Option<Mode>,
     pending_reset: bool,
     own_heading: Option<f64>,
+    /// t_ns of the step that set `own_heading`.
+    own_heading_t_ns: Option<u64>,
+    /// Exponential mean of the well-conditioned own headings (τ = MEAN_HEADING_TAU_S).
+    mean_heading: Option<f64>,
+    /// Time step of the current step, s.
+    step_dt: f64,
+    /// Innovations gated in a row.
+    consecutive_gated: u32,
+    recovered_now: bool,
     geometry: Option<StepGeometry>,
     last_update: UpdateRecord,
     counters: FilterCounters,
@@ -344,6 +395,11 @@ impl<M: DriftModel> Estimator<M> {
             pending_mode: None,
             pending_reset: false,
             own_heading: None,
+            own_heading_t_ns: None,
+            mean_heading: None,
+            step_dt: 0.0,
+            consecutive_gated: 0,
+            recovered_now: false,
             geometry: None,
             last_update: UpdateRecord {
                 innovations: [f64::NAN; 2],
@@ -566,6 +622,7 @@ impl<M: DriftModel> Estimator<M> {
             }
             if self.mode != Mode::Init {
                 let dt = (esg.t_ns as i128 - last as i128) as f64 * 1e-9;
+                self.step_dt = dt;
                 // (8): rotation by the rate of the previous step over dt.
                 self.est.h1 = propagate_spin_axis(&self.est.h1, &self.omega, dt);
                 self.cov.accumulate(&self.f_rows, dt.abs());
@@ -637,14 +694,43 @@ impl<M: DriftModel> Estimator<M> {
 
         let frames = EpochFrames::new(&epoch, &self.est)?;
         let triad = &frames.triad;
-        // Own heading: the fixed point of §4, started from the last solution.
+        // Own heading: the fixed point of §4, started from the last good solution. A solution
+        // farther from it than a turn could take the vehicle is another branch: refused.
         let guess = self
             .own_heading
             .or(self.reference.map(|r| r.heading))
             .or(self.coarse.map(|c| c.0))
             .unwrap_or(0.0);
-        let own = triad.heading_fixed_point(guess)?.heading;
-        self.own_heading = Some(own);
+        let max_jump = self.own_heading_t_ns.map_or(f64::INFINITY, |t| {
+            MAX_HEADING_JUMP + MAX_TURN_RATE * esg.t_ns.saturating_sub(t) as f64 * 1e-9
+        });
+        let solved = triad
+            .heading_fixed_point(guess)
+            .ok()
+            .map(|f| f.heading)
+            .filter(|k| wrap_pi(k - guess).abs() <= max_jump);
+        let own = solved.unwrap_or(guess);
+        let sens = heading_sensitivity_in(&frames, &self.est, &epoch, &self.int, own)?;
+        // Near the vertical the spin axis carries no azimuth: G_K → 1 and the fixed point
+        // amplifies every error by 1/(1 − G_K). Such a heading is put out, flagged, but
+        // neither kept as the next guess nor used to map the drift.
+        let conditioning = 1.0 - sens.by_h2_heading;
+        let degraded = solved.is_none() || conditioning < self.tuning.min_triad_conditioning;
+        let mappable = !degraded && conditioning >= self.tuning.map_min_conditioning;
+        if degraded {
+            self.counters.degraded_steps += 1;
+        } else {
+            self.own_heading = Some(own);
+            self.own_heading_t_ns = Some(esg.t_ns);
+        }
+        if mappable {
+            let a = (self.step_dt / MEAN_HEADING_TAU_S).clamp(0.0, 1.0);
+            self.mean_heading = Some(match self.mean_heading {
+                Some(m) if a < 1.0 => wrap_two_pi(m + a * wrap_pi(own - m)),
+                _ => own,
+            });
+        }
+        let held = self.mean_heading.or(self.own_heading).unwrap_or(own);
 
         let mut reference_stale = false;
         let correction = self.mode == Mode::Correction;
@@ -655,21 +741,26 @@ impl<M: DriftModel> Estimator<M> {
         let mapping_heading = match (self.mode, self.reference) {
             (Mode::Calibration, Some(r)) => {
                 reference_stale = esg.t_ns.saturating_sub(r.t_ns) > 2 * self.measurement_period_ns;
-                wrap_two_pi(r.heading + wrap_pi(own - r.own_at_fix))
+                if mappable {
+                    wrap_two_pi(r.heading + wrap_pi(own - r.own_at_fix))
+                } else {
+                    r.heading
+                }
             }
-            _ => own,
+            _ if mappable => own,
+            _ => held,
         };
         let heading = own;
 
-        let sens = heading_sensitivity_in(&frames, &self.est, &epoch, &self.int, own)?;
         let grad = heading_gradient(&sens, true);
+        // A held mapping heading does not depend on the state.
         let (omega, drift_jac) = drift_and_jacobian_in(
             &self.model,
             &frames,
             &self.est,
             &epoch,
             mapping_heading,
-            correction.then_some(&grad),
+            (correction && mappable).then_some(&grad),
         );
         self.omega = omega;
         self.f_rows = dynamics_rows(&drift_jac, &self.omega, &self.est.h1, &self.int);
@@ -689,13 +780,20 @@ impl<M: DriftModel> Estimator<M> {
             reference_stale,
             mode_change,
             reset: reset_now,
+            degraded,
+            recovered: core::mem::take(&mut self.recovered_now),
         })
     }
 
     /// σ_K² = ∂K/∂x P ∂K/∂xᵀ plus the per-sample noise of the attitude source: pickoff and
     /// roll/pitch noise through the triad and the fixed point (gain 1/(1 − G_K)).
     fn heading_sigma(&self, s: &HeadingSensitivity, grad: &StateRow) -> f64 {
-        let gain = 1.0 / (1.0 - s.by_h2_heading);
+        let conditioning = 1.0 - s.by_h2_heading;
+        if conditioning < 1e-9 {
+            // No azimuth in the triad at all.
+            return core::f64::consts::PI;
+        }
+        let gain = 1.0 / conditioning;
         let sp = self.tuning.pickoff_sigma * gain;
         let sr = self.tuning.roll_pitch_sigma * gain;
         let mut v = self.cov.output_variance(grad);
@@ -774,9 +872,23 @@ impl<M: DriftModel> Estimator<M> {
                 }
                 self.counters.updates += 1;
             }
-            Err(UpdateError::Gated { .. }) => self.counters.gated += 1,
+            Err(UpdateError::Gated { .. }) => {
+                self.counters.gated += 1;
+                self.consecutive_gated += 1;
+                let limit = self.tuning.recover_after_gated;
+                if limit > 0 && self.consecutive_gated >= limit {
+                    // No chance run at a 99.99 % gate: the estimate has lost the data. Re-open
+                    // P (the coarse start's heading σ, the prior's coefficient σ), keep x̂.
+                    self.reset_covariance_with(position, RECOVERY_HEADING_SIGMA);
+                    self.counters.recoveries += 1;
+                    self.consecutive_gated = 0;
+                    self.recovered_now = true;
+                }
+                return;
+            }
             Err(_) => self.counters.covariance_refusals += 1,
         }
+        self.consecutive_gated = 0;
     }
 
     /// Gauss–Newton iterated update on c (the estimated error): y_i = z(est − c_i) + H_i c_i,
@@ -882,13 +994,18 @@ impl<M: DriftModel> Estimator<M> {
     }
 
     fn reset_covariance(&mut self, position: &Position) {
+        self.reset_covariance_with(position, 10.0 * ARCMIN);
+        self.counters.resets += 1;
+    }
+
+    /// P from the prior, with a heading σ of at least `min_heading_sigma`.
+    fn reset_covariance_with(&mut self, position: &Position, min_heading_sigma: f64) {
         let heading_sigma =
-            (self.cov.spin_axis_sigma() / position.lat.cos().max(1e-3)).max(10.0 * ARCMIN);
+            (self.cov.spin_axis_sigma() / position.lat.cos().max(1e-3)).max(min_heading_sigma);
         self.cov = Covariance::from_sigmas(
             &self.initial_sigmas(heading_sigma, position.lat),
             &self.tuning.process,
         );
-        self.counters.resets += 1;
     }
 
     /// INIT → a working mode once position and a usable heading are known: ĥ1^i(t0) =
@@ -915,6 +1032,7 @@ impl<M: DriftModel> Estimator<M> {
             &self.tuning.process,
         );
         self.own_heading = Some(heading);
+        self.own_heading_t_ns = Some(epoch.t_ns);
         if let Some(r) = self.reference.as_mut() {
             r.own_at_fix = heading;
         }

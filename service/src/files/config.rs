@@ -14,6 +14,9 @@
 //! | `filter.gate_probability` | 0.9999 | in (0, 1) |
 //! | `filter.iterated_update_sigma_arcmin` | 10 | ≥ 0 |
 //! | `filter.iterated_update_max_iterations` | 5 (1: plain linear update) | ≥ 1 |
+//! | `filter.heading_degraded_above_elevation_deg` | 85 (the spin axis's elevation, ≈ 1 − G_K = cos²) | in (0, 90) |
+//! | `filter.drift_mapped_with_mean_heading_above_elevation_deg` | 80 | in (0, 90), ≤ the degraded limit |
+//! | `filter.recover_after_gated` | 60 (innovations gated in a row; 0 never) | ≥ 0 |
 //! | `filter.spin_axis_noise_arcsec_per_sqrt_h` | 0.1 | ≥ 0 |
 //! | `filter.coefficient_random_walk_deg_h_per_sqrt_h` | 1e-4 | ≥ 0 |
 //! | `filter.misalignment_random_walk_arcsec_per_sqrt_h` | 0 (random constant) | ≥ 0 |
@@ -127,6 +130,14 @@ pub struct FilterConfig {
     /// Iterate the update while the spin-axis σ exceeds this (ALGORITHMS.md §5.3).
     pub iterated_update_sigma_arcmin: f64,
     pub iterated_update_max_iterations: u32,
+    /// The heading is flagged degraded, and the drift mapped with the last good one, while the
+    /// spin axis is steeper than this in the level frame (the triad carries no azimuth at 90°).
+    pub heading_degraded_above_elevation_deg: f64,
+    /// Above this spin-axis elevation the drift is mapped with the mean heading of the last
+    /// well-conditioned minute, not the fixed point (which would feed ĥ1's error back).
+    pub drift_mapped_with_mean_heading_above_elevation_deg: f64,
+    /// Innovations gated in a row before the covariance is re-opened; 0 never.
+    pub recover_after_gated: u32,
     pub spin_axis_noise_arcsec_per_sqrt_h: f64,
     pub coefficient_random_walk_deg_h_per_sqrt_h: f64,
     pub misalignment_random_walk_arcsec_per_sqrt_h: f64,
@@ -141,6 +152,9 @@ impl Default for FilterConfig {
             gate_probability: 0.9999,
             iterated_update_sigma_arcmin: 10.0,
             iterated_update_max_iterations: 5,
+            heading_degraded_above_elevation_deg: 85.0,
+            drift_mapped_with_mean_heading_above_elevation_deg: 80.0,
+            recover_after_gated: 60,
             spin_axis_noise_arcsec_per_sqrt_h: 0.1,
             coefficient_random_walk_deg_h_per_sqrt_h: 1e-4,
             misalignment_random_walk_arcsec_per_sqrt_h: 0.0,
@@ -329,6 +343,20 @@ impl ServiceConfig {
             "filter.iterated_update_sigma_arcmin",
             filter.iterated_update_sigma_arcmin,
         )?;
+        let e = filter.heading_degraded_above_elevation_deg;
+        if !(e > 0.0 && e < 90.0) {
+            return Err(invalid(
+                "filter.heading_degraded_above_elevation_deg",
+                format!("must be within (0, 90) degrees (got {e})"),
+            ));
+        }
+        let m = filter.drift_mapped_with_mean_heading_above_elevation_deg;
+        if !(m > 0.0 && m <= e) {
+            return Err(invalid(
+                "filter.drift_mapped_with_mean_heading_above_elevation_deg",
+                format!("must be within (0, heading_degraded_above_elevation_deg = {e}] (got {m})"),
+            ));
+        }
         if filter.iterated_update_max_iterations == 0 {
             return Err(invalid(
                 "filter.iterated_update_max_iterations",

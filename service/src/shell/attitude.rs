@@ -116,7 +116,11 @@ pub fn solved(sample: &EsgSample, out: &StepOutput, mode: u32, flags: u32) -> At
         pitch_rad: out.pitch,
         roll_rad: out.roll,
         mode,
-        flags: (flags | AttitudeSolution::VALID) & !AttitudeSolution::HEADING_UNAVAILABLE,
+        flags: if out.degraded {
+            (flags | AttitudeSolution::HEADING_DEGRADED) & !AttitudeSolution::VALID
+        } else {
+            flags | AttitudeSolution::VALID
+        } & !AttitudeSolution::HEADING_UNAVAILABLE,
         source_seq: sample.seq,
         source_publish_mono_ns: sample.publish_mono_ns,
         ..AttitudeSolution::default()

@@ -64,6 +64,8 @@ pub struct Processor {
     /// The last step took longer than its budget.
     over_budget: bool,
     esg_time: TimeBase,
+    /// The last step's heading was degraded (to log the transitions only).
+    degraded: bool,
     aiding_seq: SequenceTracker,
     /// The last aiding message rejected as older than its predecessor: taken after all when
     /// the ESG stream then steps back in time (a stepped clock: the aiding steps first).
@@ -109,6 +111,7 @@ impl Processor {
             aiding: AidingQueue::default(),
             aiding_in_core: false,
             over_budget: false,
+            degraded: false,
             aiding_seq: SequenceTracker::new(),
             aiding_behind: None,
             esg_origin: None,
@@ -326,6 +329,26 @@ impl Processor {
         }
         if let Ok(StepOutput { reset: true, .. }) = result {
             tracing::info!("filter covariance reset to its a-priori values at t = {t_s:.2} s");
+        }
+        if let Ok(out) = &result {
+            if out.recovered {
+                tracing::warn!(
+                    "{} innovations gated in a row at t = {t_s:.2} s: covariance re-opened (recovery {})",
+                    self.est.tuning().recover_after_gated,
+                    self.est.counters().recoveries
+                );
+            }
+            if out.degraded != self.degraded {
+                self.degraded = out.degraded;
+                if out.degraded {
+                    tracing::warn!(
+                        "heading degraded at t = {t_s:.2} s: the spin axis is near the local vertical (σ {:.1}′)",
+                        out.heading_sigma.to_degrees() * 60.0
+                    );
+                } else {
+                    tracing::info!("heading valid again at t = {t_s:.2} s");
+                }
+            }
         }
         let solution = self.solution(s, &result);
         self.publish_attitude(bus, solution)?;

@@ -83,8 +83,16 @@ pub struct EstimatorState {
     pub pending_mode: Option<Mode>,
     /// A reset not yet applied.
     pub pending_reset: bool,
-    /// The last own heading, rad.
+    /// The last good own heading, rad.
     pub own_heading: Option<f64>,
+    /// t_ns of the step that set it.
+    pub own_heading_t_ns: Option<u64>,
+    /// The mean heading that maps the drift in ill-conditioned stretches, rad.
+    pub mean_heading: Option<f64>,
+    /// The last step's time step, s.
+    pub step_dt: f64,
+    /// Innovations gated in a row.
+    pub consecutive_gated: u32,
     /// The last update.
     pub last_update: UpdateRecord,
     /// Filter counters.
@@ -137,6 +145,10 @@ impl<M: DriftModel> Estimator<M> {
             pending_mode: self.pending_mode,
             pending_reset: self.pending_reset,
             own_heading: self.own_heading,
+            own_heading_t_ns: self.own_heading_t_ns,
+            mean_heading: self.mean_heading,
+            step_dt: self.step_dt,
+            consecutive_gated: self.consecutive_gated,
             last_update: self.last_update,
             counters: self.counters,
             measurement_period_ns: self.measurement_period_ns,
@@ -193,6 +205,11 @@ impl<M: DriftModel> Estimator<M> {
             pending_mode: state.pending_mode,
             pending_reset: state.pending_reset,
             own_heading: state.own_heading,
+            own_heading_t_ns: state.own_heading_t_ns,
+            mean_heading: state.mean_heading,
+            step_dt: state.step_dt,
+            consecutive_gated: state.consecutive_gated,
+            recovered_now: false,
             geometry: None,
             last_update: state.last_update,
             counters: state.counters,
