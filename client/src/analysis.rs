@@ -237,6 +237,9 @@ pub struct Joined {
     pub estimates: Vec<ErrorSeries>,
     /// NIS of the update at each row (NaN where the file has none).
     pub nis: Vec<f64>,
+    /// The heading of the row was degraded (HEADING_DEGRADED; false where the file has no
+    /// such column).
+    pub degraded: Vec<bool>,
 }
 
 /// Names and units of the estimated quantities (CSV columns); misalignment is scaled to arcmin.
@@ -289,8 +292,12 @@ impl Joined {
             });
         }
         let nis = pick(estimate, "nis", true).unwrap_or_else(|_| vec![f64::NAN; pairs.len()]);
+        let degraded = pick(estimate, "degraded", true)
+            .map(|d| d.iter().map(|&x| x != 0.0).collect())
+            .unwrap_or_else(|_| vec![false; pairs.len()]);
         Ok(Joined {
             nis,
+            degraded,
             t_s: pick(truth, "t_s", false)?,
             mode: pick(estimate, "mode", true)?,
             heading_error_arcmin,
@@ -327,6 +334,24 @@ impl Joined {
             &take(&self.heading_error_arcmin),
             &take(&self.heading_sigma_arcmin),
         );
+        let valid: Vec<usize> = rows
+            .iter()
+            .copied()
+            .filter(|&i| !self.degraded[i])
+            .collect();
+        let take_valid = |v: &[f64]| valid.iter().map(|&i| v[i]).collect::<Vec<_>>();
+        let degraded_share = 1.0 - valid.len() as f64 / rows.len().max(1) as f64;
+        // The same figures over the rows a user would take (degraded ones are not VALID).
+        let heading_valid_only = (degraded_share > 0.0)
+            .then(|| {
+                HeadingSummary::compute(
+                    segment,
+                    &take_valid(&self.t_s),
+                    &take_valid(&self.heading_error_arcmin),
+                    &take_valid(&self.heading_sigma_arcmin),
+                )
+            })
+            .flatten();
         let estimates = self
             .estimates
             .iter()
@@ -349,6 +374,8 @@ impl Joined {
             rows: self.t_s.len(),
             duration_h: self.t_s.last().map_or(0.0, |t| t / 3600.0),
             heading,
+            heading_degraded_share: degraded_share,
+            heading_valid_only,
             estimates,
         }
     }
@@ -362,6 +389,11 @@ pub struct Summary {
     /// Time of the last joined row, h since the epoch.
     pub duration_h: f64,
     pub heading: Option<HeadingSummary>,
+    /// Share of the heading segment's rows whose heading was degraded.
+    pub heading_degraded_share: f64,
+    /// `heading` over the rows that were not degraded; absent when none was.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub heading_valid_only: Option<HeadingSummary>,
     pub estimates: BTreeMap<String, QuantitySummary>,
     /// Mean NIS after the first hour of the calibration rows (2 dof) and correction rows (1 dof).
     pub mean_nis_calibration: Option<f64>,

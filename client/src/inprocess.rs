@@ -208,6 +208,7 @@ pub fn run(
                 mode: v.estimator.mode().code(),
                 heading: out.map_or(f64::NAN, |o| o.heading),
                 heading_sigma: out.map_or(f64::NAN, |o| o.heading_sigma),
+                degraded: out.is_some_and(|o| o.degraded),
                 snapshot: &snapshot,
             })?;
         }

@@ -3,12 +3,13 @@
 //! ARCHITECTURE.md (*contract*) plus `t_ns`:
 //!
 //! `t_s, t_ns, mode, heading_rad, heading_sigma_rad, h1_x, h1_y, h1_z, k0 … nu31, delta1..3,
-//! c_e, c_n, c_h, sigma_<each of those 18>, z1, z2`
+//! c_e, c_n, c_h, sigma_<each of those 18>, z1, z2, nis, degraded`
 //!
 //! - `t_s`: seconds since the first ESG sample the service saw, which is the scenario epoch
 //!   when the service starts before the simulator; `t_ns`: the sample's absolute UTC ns, for
 //!   exact joins with `truth.csv`.
 //! - `mode`: the mode code (0 init, 1 calibration, 2 correction), so every column is numeric.
+//! - `nis`: of the last update; `degraded`: 1 when the row's heading was HEADING_DEGRADED.
 //! - Numbers in shortest round-trip form (the file is exact), exponent notation outside
 //!   [1e-5, 1e16).
 //!
@@ -17,7 +18,7 @@
 //!
 //! ```
 //! use ssgc_service::shell::estimate_csv::COLUMNS;
-//! assert_eq!(COLUMNS.len(), 47);
+//! assert_eq!(COLUMNS.len(), 48);
 //! assert_eq!(&COLUMNS[..3], &["t_s", "t_ns", "mode"]);
 //! assert_eq!(COLUMNS[26], "sigma_k0");
 //! ```
@@ -29,7 +30,7 @@ use std::path::{Path, PathBuf};
 use crate::core::estimator::EstimateSnapshot;
 
 /// Column names, in the order written.
-pub const COLUMNS: [&str; 47] = [
+pub const COLUMNS: [&str; 48] = [
     "t_s",
     "t_ns",
     "mode",
@@ -77,6 +78,7 @@ pub const COLUMNS: [&str; 47] = [
     "z1",
     "z2",
     "nis",
+    "degraded",
 ];
 
 /// How often buffered rows are flushed, monotonic ns.
@@ -116,6 +118,8 @@ pub struct EstimateRow<'a> {
     pub heading: f64,
     /// Its σ, rad.
     pub heading_sigma: f64,
+    /// The heading was degraded (HEADING_DEGRADED, not VALID).
+    pub degraded: bool,
     /// The estimate.
     pub snapshot: &'a EstimateSnapshot,
 }
@@ -166,6 +170,7 @@ impl EstimateCsv {
             self.put(field.float(z))?;
         }
         self.put(field.float(s.nis))?;
+        self.put(field.integer(u64::from(row.degraded)))?;
         self.writer
             .write_record(None::<&[u8]>)
             .map_err(|e| self.error(e.into()))
@@ -282,6 +287,7 @@ mod tests {
             mode: 2,
             heading: 0.523_598_775_598_298_8,
             heading_sigma: 2.9e-6,
+            degraded: false,
             snapshot: &snapshot,
         };
         csv.write(&row).unwrap();

@@ -583,6 +583,7 @@ impl Processor {
             mode,
             heading: out.map_or(f64::NAN, |o| o.heading),
             heading_sigma: out.map_or(f64::NAN, |o| o.heading_sigma),
+            degraded: out.is_some_and(|o| o.degraded),
             snapshot: &snapshot,
         };
         if let Err(e) = csv.write(&row) {
