@@ -44,7 +44,13 @@ fn main() {
             break;
         }
         let g = est.geometry().unwrap();
-        let sens = heading_sensitivity(est.estimate(), &g.epoch, est.quasi_inertial(), g.mapping_heading).unwrap();
+        let sens = heading_sensitivity(
+            est.estimate(),
+            &g.epoch,
+            est.quasi_inertial(),
+            g.mapping_heading,
+        )
+        .unwrap();
         let h1b = g.epoch.triad_inputs(est.estimate()).unwrap().h1_body.v;
         let o = r.unwrap();
         let err = esg_model::earth::wrap_pi(o.heading - th).to_degrees() * 60.0;

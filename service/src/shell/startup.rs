@@ -133,7 +133,11 @@ pub fn filter_tuning(config: &ServiceConfig) -> FilterTuning {
         gate_probability: f.gate_probability,
         iterate_above_sigma: f.iterated_update_sigma_arcmin * ARCMIN,
         max_iterations: f.iterated_update_max_iterations,
-        min_triad_conditioning: f.heading_degraded_above_elevation_deg.to_radians().cos().powi(2),
+        min_triad_conditioning: f
+            .heading_degraded_above_elevation_deg
+            .to_radians()
+            .cos()
+            .powi(2),
         map_min_conditioning: f
             .drift_mapped_with_mean_heading_above_elevation_deg
             .to_radians()
