@@ -118,4 +118,16 @@ for case in [c.name for c in sorted(root.iterdir()) if c.is_dir()]:
             ("mean_10min_final_arcmin", "10-min mean at the end (′)", 3),
         ]:
             print(row(label, {s: v.get(key) for s, v in h.items()}, nd))
+        print(row("10-min mean first within 5′ (h)", {s: v.get("first_within_5arcmin_h") for s, v in h.items()}, 2))
+        print(row("10-min mean first within 1′ (h)", {s: v.get("first_within_1arcmin_h") for s, v in h.items()}, 2))
         print(row("mean NIS (correction, 1 dof)", {s: a.get("mean_nis_correction") for s, a in cor.items()}, 3))
+        if any(a.get("heading_degraded_share", 0) > 0 for a in cor.values()):
+            print(row("share of time HEADING_DEGRADED", {s: a.get("heading_degraded_share") for s, a in cor.items()}, 4))
+            v = {s: a.get("heading_valid_only") or {} for s, a in cor.items()}
+            for key, label, nd in [
+                ("rms_last_40h_arcmin", "VALID rows: per-sample RMS, last 40 h (′)", 3),
+                ("rms_10min_mean_last_40h_arcmin", "VALID rows: 10-min-mean RMS, last 40 h (′)", 3),
+                ("max_abs_last_40pct_arcmin", "VALID rows: max |error|, last 40 % (′)", 2),
+                ("within_3sigma_after_2h", "VALID rows: inside 3σ after 2 h", 4),
+            ]:
+                print(row(label, {s: x.get(key) for s, x in v.items()}, nd))

@@ -113,6 +113,11 @@ pub struct HeadingSummary {
     pub within_5arcmin_after_h: Option<f64>,
     pub within_2arcmin_after_h: Option<f64>,
     pub within_1arcmin_after_h: Option<f64>,
+    /// Hours after the segment's start at which the 10-min mean is first within 5′ (1′),
+    /// whether or not it stays: the transient when later stretches of bad geometry break
+    /// "stays within".
+    pub first_within_5arcmin_h: Option<f64>,
+    pub first_within_1arcmin_h: Option<f64>,
     /// Over the last 40 h of the segment (the whole segment when shorter): per-sample RMS,
     /// RMS of the 10-min mean, both arcmin.
     pub rms_last_40h_arcmin: f64,
@@ -139,6 +144,12 @@ impl HeadingSummary {
             .count();
         let mean = trailing_mean(t_s, error_arcmin, MEAN_WINDOW_S);
         let last_40h = t_s.partition_point(|&t| t < (end - 40.0 * 3600.0).max(start));
+        // The trailing mean needs a full window before it means anything.
+        let first = |limit: f64| {
+            (0..t_s.len())
+                .find(|&i| t_s[i] - start >= MEAN_WINDOW_S && mean[i].abs() <= limit)
+                .map(|i| (t_s[i] - start) / 3600.0)
+        };
         let within = |limit: f64| {
             settled_since(t_s, |i| mean[i].abs() <= limit).map(|t| (t - start) / 3600.0)
         };
@@ -154,6 +165,8 @@ impl HeadingSummary {
             within_5arcmin_after_h: within(5.0),
             within_2arcmin_after_h: within(2.0),
             within_1arcmin_after_h: within(1.0),
+            first_within_5arcmin_h: first(5.0),
+            first_within_1arcmin_h: first(1.0),
             rms_last_40h_arcmin: rms(&error_arcmin[last_40h..]),
             rms_10min_mean_last_40h_arcmin: rms(&mean[last_40h..]),
             within_3sigma_after_2h: {
