@@ -122,3 +122,53 @@ fn a_lockout_of_gated_innovations_reopens_the_covariance_and_the_filter_converge
         last_err / ARCMIN
     );
 }
+
+#[test]
+fn a_schmidt_update_leaves_the_parameters_alone_while_the_spin_axis_is_uncertain() {
+    // The paper's coarse start (100′, σ 120′) with the consider option at 10′.
+    let mut sc = common::load("paper-fig3-correction.toml");
+    sc.time.duration_h = 1.0;
+    let mut est = common::estimator(&sc);
+    let limit = 10.0 * ARCMIN;
+    est.set_tuning(FilterTuning {
+        consider_parameters_above_sigma: limit,
+        ..*est.tuning()
+    });
+    let mut considered = 0;
+    let mut moved_after = false;
+    let mut before = None;
+    for step in common::simulator(&sc) {
+        let sigma = est.covariance().spin_axis_sigma();
+        let params = (*est.coefficients(), *est.misalignment(), *est.c_enh());
+        let p_params = est
+            .covariance()
+            .matrix()
+            .fixed_view::<18, 18>(2, 2)
+            .into_owned();
+        let updates = est.counters().updates;
+        common::feed(&mut est, &step).unwrap();
+        if est.counters().updates == updates + 1 {
+            before.get_or_insert(params);
+            let now = (*est.coefficients(), *est.misalignment(), *est.c_enh());
+            if sigma > limit {
+                // x̂ of the parameters untouched, their covariance updated.
+                assert_eq!(now, params);
+                let p_now = est
+                    .covariance()
+                    .matrix()
+                    .fixed_view::<18, 18>(2, 2)
+                    .into_owned();
+                assert_ne!(p_now, p_params);
+                considered += 1;
+            } else if now != params {
+                moved_after = true;
+            }
+            assert!(est.covariance().is_positive_definite());
+        }
+    }
+    assert!(considered > 10, "only {considered} considered updates");
+    assert!(
+        moved_after,
+        "the parameters never moved after the spin axis settled"
+    );
+}

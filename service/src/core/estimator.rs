@@ -172,6 +172,11 @@ pub struct FilterTuning {
     pub iterate_above_sigma: f64,
     /// Iterations of the iterated update (1: the plain EKF update).
     pub max_iterations: u32,
+    /// While the spin-axis σ exceeds this (rad), updates correct ĥ1 only and *consider* the
+    /// parameters (Schmidt): their gain rows are zero, their covariance and correlations are
+    /// still updated (Joseph form holds for any gain). A large initial heading error would
+    /// otherwise drag δ, C_ENH and k1N by several σ through the nonlinear first minutes.
+    pub consider_parameters_above_sigma: f64,
     /// The heading is degraded when 1 − G_K (≈ cos² of the spin axis's elevation in the
     /// level frame) is below this: cos² 85° by default, the §4 latitude limit.
     pub min_triad_conditioning: f64,
@@ -200,6 +205,8 @@ impl Default for FilterTuning {
             gate_probability: 0.9999,
             iterate_above_sigma: 10.0 * ARCMIN,
             max_iterations: 5,
+            // Off by default: the documented figures were measured without it.
+            consider_parameters_above_sigma: f64::INFINITY,
             min_triad_conditioning: DEFAULT_MIN_TRIAD_CONDITIONING,
             map_min_conditioning: DEFAULT_MAP_MIN_CONDITIONING,
             recover_after_gated: 60,
@@ -827,11 +834,13 @@ impl<M: DriftModel> Estimator<M> {
     /// vertical channel z_v in correction; iterated (Gauss–Newton) while the spin axis is
     /// uncertain; χ²-gated; Joseph form; full-state feedback and a new int frame.
     fn measurement_update(&mut self, epoch: &Epoch, position: &Position) {
-        let iterations = if self.cov.spin_axis_sigma() > self.tuning.iterate_above_sigma {
+        let spin_axis_sigma = self.cov.spin_axis_sigma();
+        let iterations = if spin_axis_sigma > self.tuning.iterate_above_sigma {
             self.tuning.max_iterations.max(1)
         } else {
             1
         };
+        let consider = spin_axis_sigma > self.tuning.consider_parameters_above_sigma;
         let int = self.int;
         let result = match self.mode {
             Mode::Calibration => {
@@ -844,6 +853,7 @@ impl<M: DriftModel> Estimator<M> {
                 let r = noise_covariance(&g, &sig);
                 self.iterated_update::<2>(
                     iterations,
+                    consider,
                     &r,
                     |est| SVector::<f64, 2>::from(calibration_measurement(est, epoch, k_ref, &int)),
                     |est| calibration_jacobian(est, epoch, k_ref, &int),
@@ -855,6 +865,7 @@ impl<M: DriftModel> Estimator<M> {
                 let r = noise_covariance(&g, &sig);
                 self.iterated_update::<1>(
                     iterations,
+                    consider,
                     &r,
                     |est| SVector::<f64, 1>::new(vertical_measurement(est, epoch)),
                     |est| vertical_jacobian(est, epoch, &int),
@@ -896,13 +907,20 @@ impl<M: DriftModel> Estimator<M> {
     fn iterated_update<const D: usize>(
         &mut self,
         iterations: u32,
+        consider: bool,
         r: &SMatrix<f64, D, D>,
         z: impl Fn(&Estimate) -> SVector<f64, D>,
         h: impl Fn(&Estimate) -> SMatrix<f64, D, N>,
     ) -> Result<StateVector, UpdateError> {
+        let schmidt = |k: &mut SMatrix<f64, N, D>| {
+            if consider {
+                k.rows_mut(K0, N - K0).fill(0.0);
+            }
+        };
         let z0 = z(&self.est);
         let h0 = h(&self.est);
         let (mut k, s) = self.cov.gain(&h0, r)?;
+        schmidt(&mut k);
         let nis = Covariance::nis(&z0, &s)?;
         self.last_update = UpdateRecord {
             innovations: [z0[0], if D > 1 { z0[D - 1] } else { f64::NAN }],
@@ -922,7 +940,8 @@ impl<M: DriftModel> Estimator<M> {
             let est_i = self.est.corrected(&cs, &self.int);
             let hi = h(&est_i);
             let yi = z(&est_i) + hi * c;
-            let (ki, _) = self.cov.gain(&hi, r)?;
+            let (mut ki, _) = self.cov.gain(&hi, r)?;
+            schmidt(&mut ki);
             let next = ki * yi;
             let change = (next - c).norm();
             c = next;

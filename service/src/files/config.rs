@@ -14,6 +14,7 @@
 //! | `filter.gate_probability` | 0.9999 | in (0, 1) |
 //! | `filter.iterated_update_sigma_arcmin` | 10 | ≥ 0 |
 //! | `filter.iterated_update_max_iterations` | 5 (1: plain linear update) | ≥ 1 |
+//! | `filter.consider_parameters_above_sigma_arcmin` | none (off); e.g. 10: Schmidt update of ĥ1 only while the spin-axis σ is above (docs/filter-tuning.md) | ≥ 0 |
 //! | `filter.heading_degraded_above_elevation_deg` | 85 (the spin axis's elevation, ≈ 1 − G_K = cos²) | in (0, 90) |
 //! | `filter.drift_mapped_with_mean_heading_above_elevation_deg` | 80 | in (0, 90), ≤ the degraded limit |
 //! | `filter.recover_after_gated` | 60 (innovations gated in a row; 0 never) | ≥ 0 |
@@ -130,6 +131,10 @@ pub struct FilterConfig {
     /// Iterate the update while the spin-axis σ exceeds this (ALGORITHMS.md §5.3).
     pub iterated_update_sigma_arcmin: f64,
     pub iterated_update_max_iterations: u32,
+    /// While the spin-axis σ exceeds this, updates correct ĥ1 only (Schmidt, the parameters
+    /// considered): the nonlinear first minutes of a coarse start leave them alone.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub consider_parameters_above_sigma_arcmin: Option<f64>,
     /// The heading is flagged degraded, and the drift mapped with the last good one, while the
     /// spin axis is steeper than this in the level frame (the triad carries no azimuth at 90°).
     pub heading_degraded_above_elevation_deg: f64,
@@ -152,6 +157,7 @@ impl Default for FilterConfig {
             gate_probability: 0.9999,
             iterated_update_sigma_arcmin: 10.0,
             iterated_update_max_iterations: 5,
+            consider_parameters_above_sigma_arcmin: None,
             heading_degraded_above_elevation_deg: 85.0,
             drift_mapped_with_mean_heading_above_elevation_deg: 80.0,
             recover_after_gated: 60,
@@ -356,6 +362,9 @@ impl ServiceConfig {
                 "filter.drift_mapped_with_mean_heading_above_elevation_deg",
                 format!("must be within (0, heading_degraded_above_elevation_deg = {e}] (got {m})"),
             ));
+        }
+        if let Some(s) = filter.consider_parameters_above_sigma_arcmin {
+            non_negative("filter.consider_parameters_above_sigma_arcmin", s)?;
         }
         if filter.iterated_update_max_iterations == 0 {
             return Err(invalid(
