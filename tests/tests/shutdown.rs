@@ -118,7 +118,8 @@ fn sigint_and_sigterm_stop_service_and_simulator_cleanly_at_start_and_in_steady_
         let log = service.log();
         assert!(log.contains("written (at shutdown"), "{log}");
         let after = Checkpoint::load(&checkpoint, bus_schema::utc_now_ns()).expect("ckpt");
-        assert!(after.estimator.last_t_ns > before.estimator.last_t_ns);
+        // The simulator stopped first (SIGTERM round) publishes nothing more: equal is fine.
+        assert!(after.estimator.last_t_ns >= before.estimator.last_t_ns);
         assert!(sim.log().contains("stop requested (SIGINT/SIGTERM)"));
         assert_no_bus_files(&prefix, "steady state");
         figures.push(format!(
