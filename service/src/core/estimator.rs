@@ -346,15 +346,7 @@ impl<M: DriftModel + Clone> Estimator<M> {
     /// with a heading, in the mode that was running. Tuning, measurement period and the filter
     /// counters are kept.
     pub fn restart_from_estimate(&mut self) {
-        let snap = self.snapshot();
-        let prior = Prior {
-            coefficients: snap.coefficients,
-            coefficient_sigmas: snap.coefficient_sigmas,
-            misalignment: snap.misalignment,
-            misalignment_sigmas: snap.misalignment_sigmas,
-            c_enh: snap.c_enh,
-            c_enh_sigmas: snap.c_enh_sigmas,
-        };
+        let prior = self.snapshot().as_prior();
         let start_mode = match self.mode {
             Mode::Init => self.start_mode,
             Mode::Calibration => StartMode::Calibration,
@@ -1105,6 +1097,20 @@ pub struct EstimateSnapshot {
     pub gated: u64,
     /// Measurement updates applied so far.
     pub updates: u64,
+}
+
+impl EstimateSnapshot {
+    /// The estimates and their σ as a-priori values (a restart, a calibration file).
+    pub fn as_prior(&self) -> Prior {
+        Prior {
+            coefficients: self.coefficients,
+            coefficient_sigmas: self.coefficient_sigmas,
+            misalignment: self.misalignment,
+            misalignment_sigmas: self.misalignment_sigmas,
+            c_enh: self.c_enh,
+            c_enh_sigmas: self.c_enh_sigmas,
+        }
+    }
 }
 
 /// What happened to an aiding message.

@@ -186,15 +186,7 @@ pub fn calibration_from_prior(prior: &Prior, t_ns: u64, source: &str) -> Calibra
 
 /// The estimate of a snapshot as a calibration file (the a-priori values of the next start).
 pub fn calibration_from_snapshot(snap: &EstimateSnapshot, t_ns: u64, source: &str) -> Calibration {
-    let estimate = Prior {
-        coefficients: snap.coefficients,
-        coefficient_sigmas: snap.coefficient_sigmas,
-        misalignment: snap.misalignment,
-        misalignment_sigmas: snap.misalignment_sigmas,
-        c_enh: snap.c_enh,
-        c_enh_sigmas: snap.c_enh_sigmas,
-    };
-    calibration_from_prior(&estimate, t_ns, source)
+    calibration_from_prior(&snap.as_prior(), t_ns, source)
 }
 
 #[cfg(test)]
