@@ -13,39 +13,16 @@ use std::os::unix::fs::PermissionsExt as _;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use bus_schema::{
-    lockstep, ports, AttitudeSolution, ControlReason, ControlRequest, EsgSample, StatusSample,
-};
+use bus_schema::{ports, AttitudeSolution, ControlReason, ControlRequest, StatusSample};
 use esg_model::drift_model::HarmonicDriftModel;
 use iceoryx2::prelude::*;
 use ssgc_service::core::estimator::Estimator;
 use ssgc_service::files::checkpoint::Checkpoint;
 use ssgc_tests::client_helpers::{bus_leftovers, remove_prefix_segment, ssgc, unique_prefix};
-use ssgc_tests::processes::{node_on, wait_until, Process, Recorder, TestDir};
+use ssgc_tests::processes::{node_on, start_ready_service, wait_until, Process, Recorder, TestDir};
 
 fn workspace_file(path: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join(path)
-}
-
-/// Starts the service with `args` and waits until it subscribed to `ssgc/esg`.
-fn start_service(prefix: &str, args: &[&Path], log: &Path) -> Process {
-    let service = Process::spawn("ssgc-service", prefix, args, log);
-    let node = node_on(prefix, "reliability-test");
-    let esg = ports::open::<_, EsgSample>(&node).expect("ssgc/esg");
-    assert!(
-        lockstep::wait_for_subscribers(&esg, 1, Duration::from_secs(10)),
-        "ssgc-service did not subscribe to ssgc/esg:\n{}",
-        service.log()
-    );
-    // The line logged once iceoryx2's SIGINT/SIGTERM capture is installed.
-    assert!(
-        wait_until(Duration::from_secs(5), || service
-            .log()
-            .contains("waiting for ssgc/esg")),
-        "{}",
-        service.log()
-    );
-    service
 }
 
 fn start_sim(prefix: &str, dir: &TestDir, log: &str) -> Process {
@@ -84,7 +61,7 @@ fn a_sigkilled_service_resumes_exactly_from_its_checkpoint() {
         Path::new("--checkpoint"),
         &checkpoint,
     ];
-    let mut service = start_service(&prefix, &args, &dir.join("service-1.log"));
+    let mut service = start_ready_service(&prefix, &args, &dir.join("service-1.log"));
     assert!(
         service.log().contains("it will be created"),
         "{}",
@@ -117,7 +94,7 @@ fn a_sigkilled_service_resumes_exactly_from_its_checkpoint() {
     );
 
     let restarted_at = Instant::now();
-    let mut service = start_service(&prefix, &args, &dir.join("service-2.log"));
+    let mut service = start_ready_service(&prefix, &args, &dir.join("service-2.log"));
     let recorder = Recorder::start(&prefix, None);
     assert!(
         recorder.wait_for(Duration::from_secs(5), |p| p.statuses >= 1),
@@ -184,7 +161,7 @@ fn a_corrupt_checkpoint_is_refused_and_the_service_starts_from_the_calibration()
     let prefix = unique_prefix("relbadckpt");
     let checkpoint = dir.join("state.ckpt");
     std::fs::write(&checkpoint, b"SSGCCKPT\x01\x00\x00\x00garbage").unwrap();
-    let mut service = start_service(
+    let mut service = start_ready_service(
         &prefix,
         &[Path::new("--checkpoint"), &checkpoint],
         &dir.join("service.log"),
@@ -235,7 +212,7 @@ fn collect(dir: &Path, prefix: &str, found: &mut Vec<(PathBuf, u32)>) {
 fn bus_resources_are_owner_only_clients_only_subscribe_control_rejects_with_a_reason() {
     let dir = TestDir::new("reliability-access");
     let prefix = unique_prefix("relaccess");
-    let mut service = start_service(&prefix, &[], &dir.join("service.log"));
+    let mut service = start_ready_service::<&Path>(&prefix, &[], &dir.join("service.log"));
     let sim = start_sim(&prefix, &dir, "sim.log");
     let node = node_on(&prefix, "reliability-access");
     let attitude = ports::open::<_, AttitudeSolution>(&node).expect("ssgc/attitude");
