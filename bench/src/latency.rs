@@ -17,7 +17,7 @@ use crate::error::BenchError;
 use crate::iox2_pair::Iox2Pair;
 use crate::ours::Ours;
 use crate::quiet::{self, Watch};
-use crate::report::{self, Machine, Row, ServiceCounters};
+use crate::report::{self, Machine, Row, ServiceCounters, WaitSplit};
 use crate::samples::{self, Step};
 use crate::uds_pair::UdsPair;
 
@@ -63,7 +63,15 @@ struct Context<'a> {
 struct Accumulated {
     outcome: Option<Outcome>,
     counters: Option<ServiceCounters>,
+    wait_split: Option<WaitSplit>,
     disturbed_by: Vec<String>,
+}
+
+/// What one measurement gave.
+struct Measured {
+    outcome: Outcome,
+    counters: Option<ServiceCounters>,
+    wait_split: Option<WaitSplit>,
 }
 
 /// A fresh bus for the next pipeline: a resource prefix of its own, inherited by the peer.
@@ -85,20 +93,25 @@ fn once(
     pattern: Pattern,
     steps: &[Step],
     dir: &Path,
-) -> Result<(Outcome, Option<ServiceCounters>), BenchError> {
+) -> Result<Measured, BenchError> {
     let warmup = ctx.warmup;
+    let plain = |outcome| Measured {
+        outcome,
+        counters: None,
+        wait_split: None,
+    };
     match pipeline {
         Pipeline::Floor | Pipeline::Iox2Event => {
             let mut pair = Iox2Pair::start(ctx.exe, pipeline == Pipeline::Floor, dir)?;
             let o = drive(&mut pair, steps, warmup, pattern)?;
             pair.stop();
-            Ok((o, None))
+            Ok(plain(o))
         }
         Pipeline::Uds => {
             let mut pair = UdsPair::start(ctx.exe, dir)?;
             let o = drive(&mut pair, steps, warmup, pattern)?;
             pair.stop();
-            Ok((o, None))
+            Ok(plain(o))
         }
         Pipeline::Ours(strategy) => {
             let mut ours = Ours::start(ctx.service_bin, ctx.scenario, pattern, strategy, dir)?;
@@ -107,7 +120,15 @@ fn once(
             if !ours.stop() {
                 tracing::warn!("{}: the service had to be killed", pipeline.label());
             }
-            Ok((o, status.as_ref().map(ServiceCounters::from)))
+            // The service logs its split at shutdown.
+            let wait_split = std::fs::read_to_string(dir.join("service.log"))
+                .ok()
+                .and_then(|log| WaitSplit::from_log(&log));
+            Ok(Measured {
+                outcome: o,
+                counters: status.as_ref().map(ServiceCounters::from),
+                wait_split,
+            })
         }
     }
 }
@@ -164,16 +185,29 @@ pub fn run(args: &LatencyArgs) -> Result<(), BenchError> {
                 let watch = Watch::start();
                 let result = once(&ctx, *pipeline, pattern, &steps, &d);
                 let seen = watch.finish();
-                let (o, counters) = result?;
+                let Measured {
+                    outcome: o,
+                    counters,
+                    wait_split,
+                } = result?;
                 tracing::info!(
-                    "{pattern} round {round}/{rounds} {:<18} p50 {:>8.1} µs  p99 {:>9.1} µs  lost {}  cpu {:.1} %{}",
+                    "{pattern} round {round}/{rounds} {:<18} p50 {:>8.1} µs  p99 {:>9.1} µs  lost {}  cpu {:.1} %{}{}",
                     pipeline.label(),
                     o.histogram.value_at_quantile(0.5) as f64 * 1e-3,
                     o.histogram.value_at_quantile(0.99) as f64 * 1e-3,
                     o.lost,
                     o.peer_cpu_percent().unwrap_or(f64::NAN),
-                    if seen.is_empty() { String::new() } else { format!("  (noisy: {})", seen.join(", ")) }
+                    if seen.is_empty() { String::new() } else { format!("  (noisy: {})", seen.join(", ")) },
+                    wait_split.map_or(String::new(), |w| format!(
+                        "  taken by poll {} on wake {} after waitset {}",
+                        w.by_poll, w.on_waking, w.after_waitset
+                    ))
                 );
+                match (&mut acc.wait_split, wait_split) {
+                    (Some(total), Some(w)) => total.merge(&w),
+                    (None, w) => acc.wait_split = w,
+                    (Some(_), None) => {}
+                }
                 match &mut acc.outcome {
                     Some(total) => total.merge(&o),
                     None => acc.outcome = Some(o),
@@ -189,6 +223,7 @@ pub fn run(args: &LatencyArgs) -> Result<(), BenchError> {
         for (pipeline, acc) in pipelines.iter().zip(acc) {
             if let Some(o) = &acc.outcome {
                 let mut row = Row::new(&pattern.to_string(), &pipeline.label(), o, acc.counters);
+                row.wait_split = acc.wait_split;
                 row.disturbed = !acc.disturbed_by.is_empty();
                 row.disturbed_by = acc.disturbed_by;
                 row.disturbed_by.sort();
@@ -209,6 +244,10 @@ pub fn run(args: &LatencyArgs) -> Result<(), BenchError> {
     println!("{}", report::ratio_table(&ratios));
     println!("service's own counters (sum over the rounds; p99 and max the worst round), µs");
     println!("{}", report::counters_table(&rows));
+    if rows.iter().any(|r| r.wait_split.is_some()) {
+        println!("hybrid wait: where the service took its ESG samples (sum over the rounds)");
+        println!("{}", report::wait_split_table(&rows));
+    }
     if let Some(path) = &args.json {
         let json = serde_json::json!({
             "benchmark": "latency",
@@ -224,7 +263,7 @@ pub fn run(args: &LatencyArgs) -> Result<(), BenchError> {
         std::fs::write(path, serde_json::to_string_pretty(&json)?)
             .map_err(BenchError::io(format!("cannot write {}", path.display())))?;
     }
-    let _ = std::fs::remove_dir_all(&dir);
+    if std::env::var_os("SSGC_BENCH_KEEP").is_none() { let _ = std::fs::remove_dir_all(&dir); }
     remove_shm(&format!("ssgcb{}n", std::process::id()));
     Ok(())
 }

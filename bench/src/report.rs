@@ -82,6 +82,8 @@ pub struct Row {
     pub cpu_percent: Option<f64>,
     pub wall_s: f64,
     pub service: Option<ServiceCounters>,
+    /// Hybrid strategy only: where the service took its ESG samples (summed over the rounds).
+    pub wait_split: Option<WaitSplit>,
     /// A compiler or stress test ran during the measurement (after every attempt).
     pub disturbed: bool,
     /// The processes that disturbed it (`pid name (CPU)`).
@@ -112,6 +114,7 @@ impl Row {
             cpu_percent: o.peer_cpu_percent(),
             wall_s: o.wall_s,
             service,
+            wait_split: None,
             disturbed: false,
             disturbed_by: Vec::new(),
             loadavg: std::fs::read_to_string("/proc/loadavg")
@@ -261,6 +264,61 @@ pub fn counters_table(rows: &[Row]) -> String {
                 s.update_p50_us,
                 s.update_p99_us,
                 s.update_max_us
+            );
+        }
+    }
+    out
+}
+
+/// Where the hybrid wait strategy took its ESG samples, from the line it logs at shutdown.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct WaitSplit {
+    /// Found by polling the window around the predicted time.
+    pub by_poll: u64,
+    /// Taken on a wake-up of the sleep before the window (an event came first).
+    pub on_waking: u64,
+    /// Taken after the WaitSet fallback (the sample came after the window).
+    pub after_waitset: u64,
+}
+
+impl WaitSplit {
+    /// Parses `hybrid wait: ESG samples taken A by polling, B on waking from the sleep, C
+    /// after the WaitSet` out of a service log.
+    pub fn from_log(log: &str) -> Option<WaitSplit> {
+        let line = log.lines().rev().find(|l| l.contains("hybrid wait: ESG samples taken"))?;
+        let after = line.split("taken").nth(1)?;
+        let numbers: Vec<u64> = after
+            .split(|c: char| !c.is_ascii_digit())
+            .filter_map(|t| t.parse().ok())
+            .collect();
+        match numbers[..] {
+            [by_poll, on_waking, after_waitset, ..] => Some(WaitSplit {
+                by_poll,
+                on_waking,
+                after_waitset,
+            }),
+            _ => None,
+        }
+    }
+
+    pub fn merge(&mut self, o: &WaitSplit) {
+        self.by_poll += o.by_poll;
+        self.on_waking += o.on_waking;
+        self.after_waitset += o.after_waitset;
+    }
+}
+
+/// The hybrid rows' [`WaitSplit`].
+pub fn wait_split_table(rows: &[Row]) -> String {
+    let mut out = format!(
+        "{:<8} {:<14} {:>9} {:>9} {:>9}\n",
+        "pattern", "pipeline", "by poll", "on wake", "waitset"
+    );
+    for r in rows {
+        if let Some(s) = &r.wait_split {
+            out += &format!(
+                "{:<8} {:<14} {:>9} {:>9} {:>9}\n",
+                r.pattern, r.pipeline, s.by_poll, s.on_waking, s.after_waitset
             );
         }
     }

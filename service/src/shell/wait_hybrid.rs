@@ -6,6 +6,12 @@
 //! sample: the WaitSet still drains the listeners, keeps its deadlines and reports the status
 //! period).
 //!
+//! The WaitSet's timeout has millisecond resolution (epoll, rounded up): the loop sleeps
+//! there for the whole milliseconds before the wake-up time and the rest in `clock_nanosleep`.
+//! Before, the rounding put every wake-up up to 1 ms late at the same phase of every period,
+//! after the sample, whose event then woke the loop: the strategy never polled (`ssgc-bench
+//! latency` prints where the samples were taken).
+//!
 //! Sleeping in the WaitSet (not `Node::wait`) means that whatever comes during the sleep wakes
 //! the loop at once: a sample earlier than predicted (a producer faster than the working rate,
 //! `--speed max`), the aiding, a control request, the status period, a deadline or a signal.
@@ -32,6 +38,9 @@ use crate::shell::wait_event::with_waiter;
 /// until this long after, ns.
 pub const LEAD_NS: u64 = 150_000;
 
+/// A millisecond, ns: the resolution of the WaitSet's timeout.
+const MS: u64 = 1_000_000;
+
 /// Publications the phase is estimated from.
 const WINDOW: usize = 8;
 
@@ -52,10 +61,20 @@ pub fn run(bus: &Bus, processor: &mut Processor) -> Result<Stop, LoopError> {
                 let wake_at = due.saturating_sub(lead);
                 let mut now = monotonic_ns();
                 // Sleep in the WaitSet: anything that comes before `wake_at` is handled now.
-                // A wake-up for something else than an ESG sample sleeps again.
+                // A wake-up for something else than an ESG sample sleeps again. Its timeout
+                // has millisecond resolution, rounded up (epoll), which would put the wake-up
+                // up to 1 ms late, at the same phase every period: only whole milliseconds
+                // there, the rest by a precise sleep.
                 let mut taken = 0;
                 while taken == 0 && now < wake_at {
-                    let (wake, stop) = waiter.wait(Duration::from_nanos(wake_at - now))?;
+                    let whole_ms = (wake_at - now) / MS * MS;
+                    if whole_ms == 0 {
+                        sleep_until(wake_at);
+                        now = monotonic_ns();
+                        oversleep.record(now.saturating_sub(wake_at));
+                        break;
+                    }
+                    let (wake, stop) = waiter.wait(Duration::from_nanos(whole_ms))?;
                     taken = processor.cycle(bus, wake)?;
                     if let Some(stop) = stop {
                         return Ok(stop);
@@ -111,6 +130,25 @@ fn tighten_timer_slack() {
         tracing::debug!(
             "hybrid wait: timer slack unchanged: {}",
             std::io::Error::last_os_error()
+        );
+    }
+}
+
+/// Sleeps until `wake_ns` (CLOCK_MONOTONIC, absolute) unless it has passed; for the last
+/// fraction of a millisecond before the poll window, where an early sample waits at most that.
+fn sleep_until(wake_ns: u64) {
+    let ts = libc::timespec {
+        tv_sec: (wake_ns / 1_000_000_000) as libc::time_t,
+        tv_nsec: (wake_ns % 1_000_000_000) as libc::c_long,
+    };
+    // SAFETY: a valid timespec; the remainder may be null with TIMER_ABSTIME. An EINTR ends
+    // the sleep early, which only starts the poll early.
+    unsafe {
+        libc::clock_nanosleep(
+            libc::CLOCK_MONOTONIC,
+            libc::TIMER_ABSTIME,
+            &ts,
+            core::ptr::null_mut(),
         );
     }
 }
