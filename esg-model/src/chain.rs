@@ -10,8 +10,18 @@ use nalgebra::Matrix3;
 /// `C^i_h`: columns E, N, H in inertial axes, for geodetic latitude `lat`, longitude `lon`
 /// and sidereal angle `sidereal` (inertial longitude α = λ + S).
 pub fn inertial_from_geographic(lat: f64, lon: f64, sidereal: f64) -> Dcm<Inertial, Geographic> {
+    inertial_from_geographic_at(lat.sin_cos(), lon, sidereal)
+}
+
+/// [`inertial_from_geographic`] with `(sin φ, cos φ)` of the latitude at hand (it changes far
+/// more slowly than the sidereal angle).
+pub fn inertial_from_geographic_at(
+    lat_sin_cos: (f64, f64),
+    lon: f64,
+    sidereal: f64,
+) -> Dcm<Inertial, Geographic> {
     let (sa, ca) = (lon + sidereal).sin_cos();
-    let (sp, cp) = lat.sin_cos();
+    let (sp, cp) = lat_sin_cos;
     Dcm::from_matrix(Matrix3::new(
         -sa,
         -sp * ca,
@@ -57,9 +67,17 @@ pub fn mount_from_case_zero() -> Matrix3<f64> {
 
 /// `C^c_kp(t) = C^c_b · C^b_kp0 · Rz(ψ)` (1): the case turned by the modulation angle ψ.
 pub fn body_from_case(mount_azimuth: f64, mount_tilt: f64, case_angle: f64) -> Dcm<Body, Case> {
-    Dcm::from_matrix(
-        body_from_mount(mount_azimuth, mount_tilt).m * mount_from_case_zero() * rz(case_angle),
-    )
+    body_from_case_at(&body_from_case_zero(mount_azimuth, mount_tilt), case_angle)
+}
+
+/// `C^c_b · C^b_kp0`: the case at ψ = 0, fixed at installation.
+pub fn body_from_case_zero(mount_azimuth: f64, mount_tilt: f64) -> Matrix3<f64> {
+    body_from_mount(mount_azimuth, mount_tilt).m * mount_from_case_zero()
+}
+
+/// [`body_from_case`] from [`body_from_case_zero`] at hand (the same numbers).
+pub fn body_from_case_at(body_from_case_zero: &Matrix3<f64>, case_angle: f64) -> Dcm<Body, Case> {
+    Dcm::from_matrix(body_from_case_zero * rz(case_angle))
 }
 
 /// `C^kn_kp(δ) = R(δ)^T`: pickoff axes from case axes for misalignment vector δ.

@@ -15,6 +15,7 @@ use super::model::{
     drift_and_jacobian_in, dynamics_rows, heading_gradient, heading_sensitivity_in,
     position_sigmas_rad, quasi_inertial_frame, vertical_jacobian, vertical_measurement,
     vertical_noise_jacobian, Epoch, EpochFrames, Estimate, HeadingSensitivity, NoiseSigmas,
+    SlowFrames,
 };
 use super::state::{StateRow, StateVector, C_ENH, DELTA, H1, H3, K0, N};
 use esg_model::chain::geographic_from_body;
@@ -330,6 +331,8 @@ pub struct Estimator<M: DriftModel = HarmonicDriftModel> {
     last_update: UpdateRecord,
     counters: FilterCounters,
     measurement_period_ns: u64,
+    /// Frames of the seldom-changing inputs, kept across steps (not state).
+    slow: SlowFrames,
 }
 
 impl Estimator<HarmonicDriftModel> {
@@ -408,6 +411,7 @@ impl<M: DriftModel> Estimator<M> {
             },
             counters: FilterCounters::default(),
             measurement_period_ns: 1_000_000_000,
+            slow: SlowFrames::default(),
         }
     }
 
@@ -645,7 +649,8 @@ impl<M: DriftModel> Estimator<M> {
             }
             .into());
         }
-        let epoch = Epoch::new(
+        let epoch = Epoch::with_slow_frames(
+            &mut self.slow,
             esg.t_ns,
             esg.h1_pickoff,
             esg.mount_azimuth,
@@ -691,7 +696,7 @@ impl<M: DriftModel> Estimator<M> {
         }
         self.fresh_reference = None;
 
-        let frames = EpochFrames::new(&epoch, &self.est)?;
+        let frames = EpochFrames::with_slow_frames(&epoch, &self.est, &mut self.slow)?;
         let triad = &frames.triad;
         // Own heading: the fixed point of §4, started from the last good solution. A solution
         // farther from it than a turn could take the vehicle is another branch: refused.

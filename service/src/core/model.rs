@@ -5,7 +5,9 @@
 //! central finite differences of the functions here.
 
 use super::state::{StateRow, C_ENH, DELTA, H1, H3, K0, N};
-use esg_model::chain::{body_from_case, geographic_from_body, inertial_from_geographic};
+use esg_model::chain::{
+    body_from_case_at, body_from_case_zero, geographic_from_body, inertial_from_geographic_at,
+};
 use esg_model::drift_model::{perpendicular, DriftModel, N_COEFFS};
 use esg_model::earth::{radii_of_curvature, sidereal_angle, RAD_S_PER_DEG_H};
 use esg_model::frames::{
@@ -83,6 +85,58 @@ pub struct Epoch {
     pub lon: f64,
     /// Sidereal angle S, rad.
     pub sidereal: f64,
+    /// (sin φ, cos φ) of `lat`.
+    lat_sin_cos: (f64, f64),
+}
+
+/// What a working step takes from inputs that change seldom or never, kept across steps and
+/// computed again only when such an input changes (bit for bit), so the numbers are those of
+/// computing them every step: `C^c_b C^b_kp0` of the mount (fixed at installation), sin and cos
+/// of the latitude (the aiding's, at the measurement rate), `R(δ̂)` and `J_l(δ̂)` (δ̂ moves only
+/// in a measurement update).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct SlowFrames {
+    mount: Option<([u64; 2], Matrix3<f64>)>,
+    latitude: Option<(u64, (f64, f64))>,
+    misalignment: Option<([u64; 3], (Matrix3<f64>, Matrix3<f64>))>,
+}
+
+impl SlowFrames {
+    fn body_from_case_zero(&mut self, mount_azimuth: f64, mount_tilt: f64) -> Matrix3<f64> {
+        let key = [mount_azimuth.to_bits(), mount_tilt.to_bits()];
+        match self.mount {
+            Some((k, m)) if k == key => m,
+            _ => {
+                let m = body_from_case_zero(mount_azimuth, mount_tilt);
+                self.mount = Some((key, m));
+                m
+            }
+        }
+    }
+
+    fn latitude_sin_cos(&mut self, lat: f64) -> (f64, f64) {
+        match self.latitude {
+            Some((k, sc)) if k == lat.to_bits() => sc,
+            _ => {
+                let sc = lat.sin_cos();
+                self.latitude = Some((lat.to_bits(), sc));
+                sc
+            }
+        }
+    }
+
+    /// `R(δ̂)` and `J_l(δ̂)`.
+    fn misalignment(&mut self, misalignment: &[f64; 3]) -> (Matrix3<f64>, Matrix3<f64>) {
+        let key = misalignment.map(f64::to_bits);
+        match self.misalignment {
+            Some((k, r)) if k == key => r,
+            _ => {
+                let r = rotation_and_left_jacobian(&Vector3::from_row_slice(misalignment));
+                self.misalignment = Some((key, r));
+                r
+            }
+        }
+    }
 }
 
 impl Epoch {
@@ -100,7 +154,40 @@ impl Epoch {
         lat: f64,
         lon: f64,
     ) -> Self {
-        let c_c_kp = body_from_case(mount_azimuth, mount_tilt, case_angle);
+        Self::with_slow_frames(
+            &mut SlowFrames::default(),
+            t_ns,
+            h1_pickoff,
+            mount_azimuth,
+            mount_tilt,
+            case_angle,
+            pitch,
+            roll,
+            specific_force,
+            lat,
+            lon,
+        )
+    }
+
+    /// [`Epoch::new`] with the mount and the latitude's sine and cosine from `slow`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn with_slow_frames(
+        slow: &mut SlowFrames,
+        t_ns: u64,
+        h1_pickoff: Vec3<Pickoff>,
+        mount_azimuth: f64,
+        mount_tilt: f64,
+        case_angle: f64,
+        pitch: f64,
+        roll: f64,
+        specific_force: Vec3<Body>,
+        lat: f64,
+        lon: f64,
+    ) -> Self {
+        let c_c_kp = body_from_case_at(
+            &slow.body_from_case_zero(mount_azimuth, mount_tilt),
+            case_angle,
+        );
         Self {
             t_ns,
             h1_pickoff,
@@ -111,12 +198,13 @@ impl Epoch {
             lat,
             lon,
             sidereal: sidereal_angle(t_ns),
+            lat_sin_cos: slow.latitude_sin_cos(lat),
         }
     }
 
     /// `C^i_h`.
     pub fn inertial_from_geographic(&self) -> Dcm<Inertial, Geographic> {
-        inertial_from_geographic(self.lat, self.lon, self.sidereal)
+        inertial_from_geographic_at(self.lat_sin_cos, self.lon, self.sidereal)
     }
 
     /// `h^kp = C^kp_kn(δ̂) h1^kn,S`, the measured spin axis in case axes.
@@ -170,11 +258,19 @@ pub struct EpochFrames {
 impl EpochFrames {
     /// The frames of `epoch` for the estimate `est`.
     pub fn new(epoch: &Epoch, est: &Estimate) -> Result<Self, TriadError> {
+        Self::with_slow_frames(epoch, est, &mut SlowFrames::default())
+    }
+
+    /// [`EpochFrames::new`] with `R(δ̂)` and `J_l(δ̂)` from `slow`.
+    pub fn with_slow_frames(
+        epoch: &Epoch,
+        est: &Estimate,
+        slow: &mut SlowFrames,
+    ) -> Result<Self, TriadError> {
         let c_i_h = epoch.inertial_from_geographic();
         let (rx_pitch, ry_roll) = (rx(epoch.pitch), ry(epoch.roll));
         let level_from_body = rx_pitch * ry_roll;
-        let delta = Vector3::from_row_slice(&est.misalignment);
-        let (case_from_pickoff, left_jacobian_of_delta) = rotation_and_left_jacobian(&delta);
+        let (case_from_pickoff, left_jacobian_of_delta) = slow.misalignment(&est.misalignment);
         let h = Vec3::<Case>::from_vector((case_from_pickoff * epoch.h1_pickoff.v).normalize());
         let h1_body = epoch.body_from_case * h;
         let triad = TriadInputs::with_level_from_body(

@@ -214,6 +214,7 @@ impl<M: DriftModel> Estimator<M> {
             last_update: state.last_update,
             counters: state.counters,
             measurement_period_ns: state.measurement_period_ns.max(1),
+            slow: Default::default(),
         })
     }
 }
