@@ -153,24 +153,42 @@ impl HeadingMap {
     }
 }
 
-/// An angle with its sine and cosine, carried along as the angle moves by small steps.
-#[derive(Debug, Clone, Copy)]
-struct Turn {
+/// An angle with its sine and cosine, carried along as the angle moves by small steps (a
+/// heading from one working step to the next, through the fixed point's iterates).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Turn {
     angle: f64,
     sin: f64,
     cos: f64,
 }
 
 impl Turn {
-    fn new(angle: f64) -> Self {
+    /// `angle` with its sine and cosine (one sincos).
+    pub fn new(angle: f64) -> Self {
         let (sin, cos) = angle.sin_cos();
         Self { angle, sin, cos }
     }
 
+    /// The angle, rad.
+    pub fn angle(&self) -> f64 {
+        self.angle
+    }
+
+    /// Its sine.
+    pub fn sin(&self) -> f64 {
+        self.sin
+    }
+
+    /// Its cosine.
+    pub fn cos(&self) -> f64 {
+        self.cos
+    }
+
     /// The turn to `angle`: by the addition theorem with the series of sin and cos of the
     /// change when it is below 1e-3 rad (exact in f64 there: the first term left out is
-    /// below 3e-29), directly otherwise.
-    fn to(&self, angle: f64) -> Self {
+    /// below 3e-29; the sum rounds within a few ulp of the sincos of `angle`), directly
+    /// otherwise.
+    pub fn to(&self, angle: f64) -> Self {
         let d = wrap_pi(angle - self.angle);
         if d.abs() >= 1e-3 {
             return Self::new(angle);
@@ -216,6 +234,8 @@ pub struct FixedPoint {
     pub heading: f64,
     /// Evaluations of G spent.
     pub evaluations: u32,
+    /// `heading` with its sine and cosine, carried from the iterates.
+    pub turn: Turn,
 }
 
 impl TriadInputs {
@@ -285,7 +305,12 @@ impl TriadInputs {
 
     /// `C^h_c` of (10), h2^c and `Rz(K) h2^h`, all from `heading_for_h2` (one sincos).
     pub fn solve(&self, heading_for_h2: f64) -> Result<TriadSolution, TriadError> {
-        let (s, c) = heading_for_h2.sin_cos();
+        self.solve_turn(&Turn::new(heading_for_h2))
+    }
+
+    /// [`TriadInputs::solve`] with the sine and cosine of the heading at hand.
+    pub fn solve_turn(&self, heading_for_h2: &Turn) -> Result<TriadSolution, TriadError> {
+        let (s, c) = (heading_for_h2.sin, heading_for_h2.cos);
         let h2_body = Vec3::from_vector(self.map.h2_body(s, c));
         let body_from_triad = triad(&self.h1_body, &h2_body)?;
         let h = &self.h2_geographic.v;
@@ -308,10 +333,15 @@ impl TriadInputs {
     /// Correction mode: the fixed point K = G(K), started from `guess`, by Steffensen's
     /// (Aitken-accelerated) iteration; the plain map contracts only with ≈ sin²φ.
     pub fn heading_fixed_point(&self, guess: f64) -> Result<FixedPoint, TriadError> {
+        self.heading_fixed_point_from(&Turn::new(guess))
+    }
+
+    /// [`TriadInputs::heading_fixed_point`] from a guess with its sine and cosine at hand.
+    pub fn heading_fixed_point_from(&self, guess: &Turn) -> Result<FixedPoint, TriadError> {
         // Each evaluation gives G(k) − k directly ([`HeadingMap::offset`]); the sine and
         // cosine of the next k follow from the last ones by the small change ([`Turn::to`]).
         let a = &self.h1_body.v;
-        let mut k = Turn::new(guess);
+        let mut k = *guess;
         let mut evaluations = 0;
         for _ in 0..20 {
             let d1 = self.map.offset(a, &k)?;
@@ -321,6 +351,7 @@ impl TriadInputs {
                 return Ok(FixedPoint {
                     heading: g1,
                     evaluations,
+                    turn: k.to(g1),
                 });
             }
             let at_g1 = k.to(g1);

@@ -185,15 +185,28 @@ impl Covariance {
 
     /// Variance of the output `g · x` now, between updates: (g Φ_k) P (g Φ_k)ᵀ + g Q gᵀ T.
     pub fn output_variance(&self, g: &StateRow) -> f64 {
-        let gh = g.fixed_view::<1, 2>(0, 0).into_owned();
-        let mut gp = *g;
-        gp.fixed_view_mut::<1, 2>(0, 0)
-            .copy_from(&(gh * self.phi_a));
-        let gb = gh * self.phi_b;
+        // g Φ_k: Φ_k differs from E in its first two rows only.
+        let (g0, g1) = (g[0], g[1]);
+        let (a, b) = (&self.phi_a, &self.phi_b);
+        let mut gp = [0.0; N];
+        gp[0] = g0 * a[(0, 0)] + g1 * a[(1, 0)];
+        gp[1] = g0 * a[(0, 1)] + g1 * a[(1, 1)];
         for j in 0..NP {
-            gp[2 + j] += gb[j];
+            gp[2 + j] = g[2 + j] + (g0 * b[(0, j)] + g1 * b[(1, j)]);
         }
-        let mut v = (gp * self.p * gp.transpose())[0];
+        // gp P gpᵀ of the symmetric P: the diagonal plus twice the strict upper triangle,
+        // the triangle as column sums (independent lanes: no long chain of dependent adds).
+        let mut upper = [0.0; N];
+        for j in 1..N {
+            let column = &self.p.as_slice()[j * N..j * N + j];
+            for (u, p) in upper[..j].iter_mut().zip(column) {
+                *u += p * gp[j];
+            }
+        }
+        let mut v = 0.0;
+        for i in 0..N {
+            v += gp[i] * (self.p[(i, i)] * gp[i] + 2.0 * upper[i]);
+        }
         for i in 0..N {
             v += g[i] * g[i] * self.q[i] * self.elapsed_s;
         }

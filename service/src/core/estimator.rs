@@ -23,7 +23,7 @@ use esg_model::drift_model::{DriftModel, HarmonicDriftModel, N_COEFFS};
 use esg_model::earth::{wrap_pi, wrap_two_pi, ARCMIN, ARCSEC};
 use esg_model::frames::{Dcm, Inertial, QuasiInertial, Vec3};
 use esg_model::gyro::propagate_spin_axis;
-use esg_model::triad::{TriadError, MAX_LATITUDE};
+use esg_model::triad::{TriadError, Turn, MAX_LATITUDE};
 use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
 
@@ -333,6 +333,8 @@ pub struct Estimator<M: DriftModel = HarmonicDriftModel> {
     measurement_period_ns: u64,
     /// Frames of the seldom-changing inputs, kept across steps (not state).
     slow: SlowFrames,
+    /// `own_heading` with its sine and cosine, when the last step set it (not state).
+    own_turn: Option<Turn>,
 }
 
 impl Estimator<HarmonicDriftModel> {
@@ -412,6 +414,7 @@ impl<M: DriftModel> Estimator<M> {
             counters: FilterCounters::default(),
             measurement_period_ns: 1_000_000_000,
             slow: SlowFrames::default(),
+            own_turn: None,
         }
     }
 
@@ -708,13 +711,19 @@ impl<M: DriftModel> Estimator<M> {
         let max_jump = self.own_heading_t_ns.map_or(f64::INFINITY, |t| {
             MAX_HEADING_JUMP + MAX_TURN_RATE * esg.t_ns.saturating_sub(t) as f64 * 1e-9
         });
+        // The guess's sine and cosine carried from the last step when it is that step's heading.
+        let guess_turn = match self.own_turn {
+            Some(t) if t.angle().to_bits() == guess.to_bits() => t,
+            _ => Turn::new(guess),
+        };
         let solved = triad
-            .heading_fixed_point(guess)
+            .heading_fixed_point_from(&guess_turn)
             .ok()
-            .map(|f| f.heading)
-            .filter(|k| wrap_pi(k - guess).abs() <= max_jump);
-        let own = solved.unwrap_or(guess);
-        let sens = heading_sensitivity_in(&frames, &self.est, &epoch, &self.int, own)?;
+            .map(|f| f.turn)
+            .filter(|k| wrap_pi(k.angle() - guess).abs() <= max_jump);
+        let own_turn = solved.unwrap_or(guess_turn);
+        let own = own_turn.angle();
+        let sens = heading_sensitivity_in(&frames, &self.est, &epoch, &self.int, &own_turn)?;
         // Near the vertical the spin axis carries no azimuth: G_K → 1 and the fixed point
         // amplifies every error by 1/(1 − G_K). Such a heading is put out, flagged, but
         // neither kept as the next guess nor used to map the drift.
@@ -726,6 +735,7 @@ impl<M: DriftModel> Estimator<M> {
         } else {
             self.own_heading = Some(own);
             self.own_heading_t_ns = Some(esg.t_ns);
+            self.own_turn = Some(own_turn);
         }
         if mappable {
             let a = (self.step_dt / MEAN_HEADING_TAU_S).clamp(0.0, 1.0);
@@ -757,13 +767,18 @@ impl<M: DriftModel> Estimator<M> {
         let heading = own;
 
         let grad = heading_gradient(&sens, true);
+        let mapping_turn = if mapping_heading.to_bits() == own.to_bits() {
+            own_turn
+        } else {
+            Turn::new(mapping_heading)
+        };
         // A held mapping heading does not depend on the state.
         let (omega, drift_jac) = drift_and_jacobian_in(
             &self.model,
             &frames,
             &self.est,
             &epoch,
-            mapping_heading,
+            &mapping_turn,
             (correction && mappable).then_some(&grad),
         );
         self.omega = omega;

@@ -15,7 +15,7 @@ use esg_model::frames::{
     Dcm, Geographic, Inertial, Pickoff, QuasiInertial, Vec3,
 };
 use esg_model::gyro::H2_INERTIAL;
-use esg_model::triad::{triad, FixedPoint, TriadError, TriadInputs};
+use esg_model::triad::{triad, FixedPoint, TriadError, TriadInputs, Turn};
 use nalgebra::{Matrix3, SMatrix, Vector3};
 
 /// The estimated quantities the nonlinear functions depend on.
@@ -295,8 +295,8 @@ impl EpochFrames {
     }
 
     /// `C^h_c` at heading `k`: `Rz(−k) Rx(θ) Ry(γ)`.
-    fn geographic_from_body(&self, k: f64) -> Matrix3<f64> {
-        let (s, c) = k.sin_cos();
+    fn geographic_from_body(&self, k: &Turn) -> Matrix3<f64> {
+        let (s, c) = (k.sin(), k.cos());
         let l = &self.level_from_body;
         let mut m = *l;
         for j in 0..3 {
@@ -414,7 +414,13 @@ pub fn heading_sensitivity(
     int: &Dcm<QuasiInertial, Inertial>,
     k_h2: f64,
 ) -> Result<HeadingSensitivity, TriadError> {
-    heading_sensitivity_in(&EpochFrames::new(epoch, est)?, est, epoch, int, k_h2)
+    heading_sensitivity_in(
+        &EpochFrames::new(epoch, est)?,
+        est,
+        epoch,
+        int,
+        &Turn::new(k_h2),
+    )
 }
 
 /// The rotation θ of a triad (6) for changes `da`, `db` of its two vectors a, b,
@@ -443,10 +449,10 @@ pub fn heading_sensitivity_in(
     est: &Estimate,
     epoch: &Epoch,
     int: &Dcm<QuasiInertial, Inertial>,
-    k_h2: f64,
+    k_h2: &Turn,
 ) -> Result<HeadingSensitivity, TriadError> {
     let t = &frames.triad;
-    let solution = t.solve(k_h2)?;
+    let solution = t.solve_turn(k_h2)?;
     let c_h_c = solution.attitude;
     let g = heading_by_rotation(&c_h_c);
     let c_h_i = t.geographic_from_inertial;
@@ -519,7 +525,7 @@ pub fn drift_and_jacobian_in<M: DriftModel>(
     frames: &EpochFrames,
     est: &Estimate,
     epoch: &Epoch,
-    k: f64,
+    k: &Turn,
     dk_dx: Option<&StateRow>,
 ) -> (Vec3<Inertial>, SMatrix<f64, 3, N>) {
     let c_i_h = frames.inertial_from_geographic.m;
