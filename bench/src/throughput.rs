@@ -8,6 +8,9 @@
 //! 2. **In-process** (no bus): the simulator library feeds the estimator directly with the
 //!    service's own conversions and tuning; then the same steps split in chunks of
 //!    [`CHUNK`] so that the simulator alone and the core alone are timed apart.
+//! 3. **`ssgc experiment --in-process`'s drive** (payload mapping, validation, timed mode
+//!    switch; no observer, no files): on one thread (`inprocess::drive`) and with the
+//!    simulator on a second thread (`inprocess::drive_pipelined`, the same results).
 
 use std::hint::black_box;
 use std::path::{Path, PathBuf};
@@ -19,6 +22,7 @@ use esg_model::drift_model::HarmonicDriftModel;
 use sensors_sim::scenario::Scenario;
 use sensors_sim::simulator::{SimStep, Simulator};
 use serde::Serialize;
+use ssgc_client::inprocess;
 use ssgc_service::core::estimator::Estimator;
 use ssgc_service::shell::convert::{aiding_input, esg_input};
 use ssgc_service::shell::startup::{core_start_mode, filter_tuning, prior_from_calibration};
@@ -114,7 +118,32 @@ pub fn in_process(scenario: &Scenario, hours: f64) -> Result<Vec<Figure>, BenchE
         core_s += t.elapsed().as_secs_f64();
         left -= n as u64;
     }
-    Ok(vec![
+    let drive_config = service_config(&scenario);
+    let drive_calibration = a_priori_calibration(&scenario);
+    let mut drive_scenario = scenario.clone();
+    drive_scenario.time.duration_h = hours;
+    let mut drives = Vec::new();
+    for (what, pipelined) in [
+        ("in-process drive, 1 thread (simulator + core)", false),
+        ("in-process drive, 2 threads (simulator ‖ core)", true),
+    ] {
+        tracing::info!("{what}");
+        let start = Instant::now();
+        let args = (&drive_scenario, &drive_config, &drive_calibration);
+        let observe = |v: &inprocess::StepView| {
+            black_box(v.result);
+            Ok(())
+        };
+        let driven = if pipelined {
+            inprocess::drive_pipelined(args.0, args.1, args.2, observe, |_| {})
+        } else {
+            inprocess::drive(args.0, args.1, args.2, observe, |_| {})
+        }
+        .map_err(|e| BenchError::Peer(format!("{what}: {e}")))?;
+        let wall = start.elapsed().as_secs_f64();
+        drives.push(Figure::new(what, hours, driven.processed, wall));
+    }
+    let mut figures = vec![
         Figure::new("in-process: simulator + core", hours, steps, combined),
         Figure::new("in-process: simulator alone", hours, steps, sim_s),
         Figure::new(
@@ -123,7 +152,9 @@ pub fn in_process(scenario: &Scenario, hours: f64) -> Result<Vec<Figure>, BenchE
             steps,
             core_s,
         ),
-    ])
+    ];
+    figures.extend(drives);
+    Ok(figures)
 }
 
 /// A copy of the scenario file with `[service] wait_strategy`, in `dir`.
@@ -214,12 +245,12 @@ pub fn lockstep(
 
 fn table(figures: &[Figure]) -> String {
     let mut out = format!(
-        "{:<50} {:>8} {:>9} {:>11} {:>11} {:>9} {:>9}\n",
+        "{:<52} {:>8} {:>9} {:>11} {:>11} {:>9} {:>9}\n",
         "run", "sim h", "wall s", "sim-h/s", "× real", "ns/step", "total s"
     );
     for f in figures {
         out += &format!(
-            "{:<50} {:>8.2} {:>9.2} {:>11.2} {:>11.0} {:>9.0} {:>9}\n",
+            "{:<52} {:>8.2} {:>9.2} {:>11.2} {:>11.0} {:>9.0} {:>9}\n",
             f.what,
             f.simulated_h,
             f.wall_s,

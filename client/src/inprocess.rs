@@ -9,9 +9,10 @@ use std::time::{Duration, Instant};
 
 use esg_model::drift_model::HarmonicDriftModel;
 use indicatif::{ProgressBar, ProgressStyle};
+use bus_schema::{AidingSample, EsgSample, ValidationError};
 use sensors_sim::payloads::{aiding_sample, esg_sample};
 use sensors_sim::scenario::Scenario;
-use sensors_sim::simulator::Simulator;
+use sensors_sim::simulator::{SimStep, Simulator};
 use sensors_sim::truth::TruthEpoch;
 use sensors_sim::truth_file::{TruthFile, TruthFileError};
 use ssgc_service::core::estimator::{Estimator, StepError, StepOutput};
@@ -22,6 +23,8 @@ use ssgc_service::shell::modes::ModeTracker as Modes;
 use ssgc_service::shell::startup::{
     calibration_from_snapshot, core_start_mode, filter_tuning, prior_from_calibration,
 };
+
+pub mod pipelined;
 
 /// Why an in-process run failed.
 #[derive(Debug, thiserror::Error)]
@@ -78,8 +81,9 @@ pub struct StepView<'a> {
     pub t_s: f64,
     /// Sample time, UTC ns.
     pub t_ns: u64,
-    /// The truth at this step (evaluation only: the core never sees it).
-    pub truth: &'a TruthEpoch,
+    /// The truth at a measurement instant (a truth row; evaluation only: the core never sees
+    /// it), `None` between them.
+    pub truth: Option<&'a TruthEpoch>,
     /// The core after the step.
     pub estimator: &'a Estimator,
     /// What the step returned.
@@ -101,11 +105,123 @@ pub struct Driven {
 /// Steps between two calls of the progress callback of [`drive`] (6 min at 100 Hz).
 pub const PROGRESS_EVERY: u64 = 36_000;
 
+/// One working step of the simulator as the core's side takes it: the payloads it would
+/// publish, validated as the service validates them. (The truth travels apart: the core never
+/// sees it, and the observer only at measurement instants.)
+#[derive(Debug, Clone, Copy)]
+pub struct Produced {
+    /// The ESG sample.
+    pub esg: Result<EsgSample, ValidationError>,
+    /// The aiding message of this step (a measurement instant), if any.
+    pub aiding: Option<Result<AidingSample, ValidationError>>,
+}
+
+impl Produced {
+    /// The payloads of `step`.
+    pub fn of(step: &SimStep) -> Self {
+        let checked = |ok: Result<(), ValidationError>| ok.err();
+        let esg = esg_sample(&step.esg);
+        let aiding = step.aiding.as_ref().map(aiding_sample);
+        Self {
+            esg: checked(esg.validate()).map_or(Ok(esg), Err),
+            aiding: aiding.map(|a| checked(a.validate()).map_or(Ok(a), Err)),
+        }
+    }
+}
+
+/// The core's side of a drive: the estimator with the service's settings and the timed mode
+/// switch, fed one [`Produced`] step after the other.
+struct Consumer {
+    est: Estimator,
+    modes: Modes,
+    first_t_ns: Option<u64>,
+    processed: u64,
+    last_t_ns: u64,
+}
+
+impl Consumer {
+    fn new(config: &ServiceConfig, calibration: &Calibration) -> Self {
+        let mut est = Estimator::with_model(
+            HarmonicDriftModel,
+            prior_from_calibration(calibration),
+            core_start_mode(config.filter.start_mode),
+        );
+        est.set_tuning(filter_tuning(config));
+        est.set_measurement_period_ns(config.measurement_period_ns());
+        Self {
+            est,
+            modes: Modes::new(config.filter.switch_to_correction_at_s),
+            first_t_ns: None,
+            processed: 0,
+            last_t_ns: 0,
+        }
+    }
+
+    /// Working step `i`: aiding, timed switch, step, observer; signals every 1000 steps,
+    /// progress every [`PROGRESS_EVERY`].
+    fn step(
+        &mut self,
+        i: u64,
+        step: &Produced,
+        truth: Option<&TruthEpoch>,
+        observe: &mut impl FnMut(&StepView) -> Result<(), InProcessError>,
+        progress: &mut impl FnMut(u64),
+    ) -> Result<(), InProcessError> {
+        let invalid = |e: ValidationError| InProcessError::Invalid {
+            step: i,
+            message: e.to_string(),
+        };
+        let est = &mut self.est;
+        let mut aiding = false;
+        if let Some(a) = &step.aiding {
+            est.aiding(&aiding_input(a.as_ref().map_err(|e| invalid(*e))?));
+            aiding = true;
+        }
+        let sample = step.esg.as_ref().map_err(|e| invalid(*e))?;
+        let first = *self.first_t_ns.get_or_insert(sample.t_ns);
+        let elapsed_ns = sample.t_ns.saturating_sub(first);
+        self.modes.timed_switch(est, elapsed_ns);
+        let result = est.step(&esg_input(sample));
+        self.processed += 1;
+        self.last_t_ns = sample.t_ns;
+        let t_s = elapsed_ns as f64 * 1e-9;
+        self.modes.observe(est.mode(), t_s);
+        observe(&StepView {
+            index: i,
+            t_s,
+            t_ns: sample.t_ns,
+            truth,
+            estimator: est,
+            result: &result,
+            aiding,
+        })?;
+        if i.is_multiple_of(1000) && crate::signals::requested() {
+            return Err(InProcessError::Stopped {
+                signal: crate::signals::received_name().unwrap_or("a signal"),
+                steps: self.processed,
+            });
+        }
+        if i.is_multiple_of(PROGRESS_EVERY) {
+            progress(i);
+        }
+        Ok(())
+    }
+
+    fn finish(self) -> Driven {
+        Driven {
+            estimator: self.est,
+            processed: self.processed,
+            last_t_ns: self.last_t_ns,
+        }
+    }
+}
+
 /// The simulator feeding the core with the service settings `config` and a-priori
 /// `calibration`, through the same payload mappings, validation, conversions and timed mode
 /// switch as the two processes; `observe` sees every step, `progress` gets the step index
 /// every [`PROGRESS_EVERY`] steps. Stops with [`InProcessError::Stopped`] on SIGINT/SIGTERM
-/// (when [`crate::signals::install`] was called).
+/// (when [`crate::signals::install`] was called). One thread; [`drive_pipelined`] gives the
+/// same results on two.
 pub fn drive(
     scenario: &Scenario,
     config: &ServiceConfig,
@@ -113,64 +229,30 @@ pub fn drive(
     mut observe: impl FnMut(&StepView) -> Result<(), InProcessError>,
     mut progress: impl FnMut(u64),
 ) -> Result<Driven, InProcessError> {
-    let mut est = Estimator::with_model(
-        HarmonicDriftModel,
-        prior_from_calibration(calibration),
-        core_start_mode(config.filter.start_mode),
-    );
-    est.set_tuning(filter_tuning(config));
-    est.set_measurement_period_ns(config.measurement_period_ns());
-    let mut modes = Modes::new(config.filter.switch_to_correction_at_s);
-    let mut first_t_ns = None;
-    let mut processed = 0u64;
-    let mut last_t_ns = 0;
+    let mut consumer = Consumer::new(config, calibration);
     for (i, step) in Simulator::new(scenario).enumerate() {
-        let i = i as u64;
-        let invalid = |e: bus_schema::ValidationError| InProcessError::Invalid {
-            step: i,
-            message: e.to_string(),
-        };
-        let mut aiding = false;
-        if let Some(a) = &step.aiding {
-            let sample = aiding_sample(a);
-            sample.validate().map_err(invalid)?;
-            est.aiding(&aiding_input(&sample));
-            aiding = true;
-        }
-        let sample = esg_sample(&step.esg);
-        sample.validate().map_err(invalid)?;
-        let first = *first_t_ns.get_or_insert(sample.t_ns);
-        let elapsed_ns = sample.t_ns.saturating_sub(first);
-        modes.timed_switch(&mut est, elapsed_ns);
-        let result = est.step(&esg_input(&sample));
-        processed += 1;
-        last_t_ns = sample.t_ns;
-        let t_s = elapsed_ns as f64 * 1e-9;
-        modes.observe(est.mode(), t_s);
-        observe(&StepView {
-            index: i,
-            t_s,
-            t_ns: sample.t_ns,
-            truth: &step.truth,
-            estimator: &est,
-            result: &result,
-            aiding,
-        })?;
-        if i.is_multiple_of(1000) && crate::signals::requested() {
-            return Err(InProcessError::Stopped {
-                signal: crate::signals::received_name().unwrap_or("a signal"),
-                steps: processed,
-            });
-        }
-        if i.is_multiple_of(PROGRESS_EVERY) {
-            progress(i);
-        }
+        let truth = step.aiding.is_some().then_some(&step.truth);
+        let produced = Produced::of(&step);
+        consumer.step(i as u64, &produced, truth, &mut observe, &mut progress)?;
     }
-    Ok(Driven {
-        estimator: est,
-        processed,
-        last_t_ns,
-    })
+    Ok(consumer.finish())
+}
+
+/// [`drive`] with the simulator on a thread of its own, [`pipelined::BATCH`] steps ahead at
+/// most a few batches: the core's thread sees the same steps in the same order, so the
+/// results are the same bit for bit; the wall time is that of the slower of the two.
+pub fn drive_pipelined(
+    scenario: &Scenario,
+    config: &ServiceConfig,
+    calibration: &Calibration,
+    mut observe: impl FnMut(&StepView) -> Result<(), InProcessError>,
+    mut progress: impl FnMut(u64),
+) -> Result<Driven, InProcessError> {
+    let mut consumer = Consumer::new(config, calibration);
+    pipelined::run(scenario, |i, step, truth| {
+        consumer.step(i, step, truth, &mut observe, &mut progress)
+    })?;
+    Ok(consumer.finish())
 }
 
 /// Runs `scenario` with the service settings `config` and a-priori `calibration`; writes
@@ -198,7 +280,9 @@ pub fn run(
         if !v.aiding {
             return Ok(());
         }
-        truth.write(v.truth)?;
+        if let Some(t) = v.truth {
+            truth.write(t)?;
+        }
         if !matches!(v.result, Err(StepError::TimeNotIncreasing { .. })) {
             let snapshot = v.estimator.snapshot();
             let out = v.result.as_ref().ok();
@@ -223,7 +307,13 @@ pub fn run(
             ));
         }
     };
-    let driven = drive(scenario, config, calibration, write_rows, show);
+    // Two threads when there are two CPUs: the same rows either way.
+    let two_cpus = std::thread::available_parallelism().is_ok_and(|n| n.get() >= 2);
+    let driven = if two_cpus {
+        drive_pipelined(scenario, config, calibration, write_rows, show)
+    } else {
+        drive(scenario, config, calibration, write_rows, show)
+    };
     // The files hold the run so far, also when it was stopped.
     truth.flush()?;
     estimate.flush()?;

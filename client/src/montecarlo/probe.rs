@@ -172,15 +172,15 @@ impl Probe {
         if !v.aiding || est.mode() == Mode::Init {
             return;
         }
-        let Ok(out) = v.result else {
+        let (Ok(out), Some(truth)) = (v.result, v.truth) else {
             return;
         };
         // The first working step holds the a-priori P (no update has been made yet).
         let prior = *self
             .prior_sigmas
             .get_or_insert_with(|| est.covariance().sigmas().into());
-        let heading_error = wrap_pi(out.heading - v.truth.heading);
-        let errors = state_errors(est, v.truth);
+        let heading_error = wrap_pi(out.heading - truth.heading);
+        let errors = state_errors(est, truth);
         let sigmas: [f64; N] = est.covariance().sigmas().into();
         let r = &mut self.record;
         r.final_heading_error = heading_error;
