@@ -95,6 +95,7 @@ struct HeadingMap {
 }
 
 impl HeadingMap {
+    #[inline]
     fn new(
         geographic_from_inertial: &Dcm<Geographic, Inertial>,
         inertial_from_triad: &Dcm<Inertial, Triad>,
@@ -262,6 +263,7 @@ impl TriadInputs {
     }
 
     /// As [`TriadInputs::new`], with `Rx(θ) Ry(γ)` of the same pitch and roll already at hand.
+    #[inline] // built in the caller's frame, not copied out of a `Result`
     pub fn with_level_from_body(
         h1_body: Vec3<Body>,
         h1_inertial: &Vec3<Inertial>,

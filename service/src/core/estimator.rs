@@ -333,8 +333,6 @@ pub struct Estimator<M: DriftModel = HarmonicDriftModel> {
     measurement_period_ns: u64,
     /// Frames of the seldom-changing inputs, kept across steps (not state).
     slow: SlowFrames,
-    /// `own_heading` with its sine and cosine, when the last step set it (not state).
-    own_turn: Option<Turn>,
 }
 
 impl Estimator<HarmonicDriftModel> {
@@ -414,7 +412,6 @@ impl<M: DriftModel> Estimator<M> {
             counters: FilterCounters::default(),
             measurement_period_ns: 1_000_000_000,
             slow: SlowFrames::default(),
-            own_turn: None,
         }
     }
 
@@ -711,11 +708,9 @@ impl<M: DriftModel> Estimator<M> {
         let max_jump = self.own_heading_t_ns.map_or(f64::INFINITY, |t| {
             MAX_HEADING_JUMP + MAX_TURN_RATE * esg.t_ns.saturating_sub(t) as f64 * 1e-9
         });
-        // The guess's sine and cosine carried from the last step when it is that step's heading.
-        let guess_turn = match self.own_turn {
-            Some(t) if t.angle().to_bits() == guess.to_bits() => t,
-            _ => Turn::new(guess),
-        };
+        // Not carried over from the last step: a core restored from its state must go on
+        // bit for bit.
+        let guess_turn = Turn::new(guess);
         let solved = triad
             .heading_fixed_point_from(&guess_turn)
             .ok()
@@ -735,7 +730,6 @@ impl<M: DriftModel> Estimator<M> {
         } else {
             self.own_heading = Some(own);
             self.own_heading_t_ns = Some(esg.t_ns);
-            self.own_turn = Some(own_turn);
         }
         if mappable {
             let a = (self.step_dt / MEAN_HEADING_TAU_S).clamp(0.0, 1.0);

@@ -171,6 +171,7 @@ impl Epoch {
 
     /// [`Epoch::new`] with the mount and the latitude's sine and cosine from `slow`.
     #[allow(clippy::too_many_arguments)]
+    #[inline]
     pub fn with_slow_frames(
         slow: &mut SlowFrames,
         t_ns: u64,
@@ -262,6 +263,7 @@ impl EpochFrames {
     }
 
     /// [`EpochFrames::new`] with `R(δ̂)` and `J_l(δ̂)` from `slow`.
+    #[inline] // built in the caller's frame, not copied out of a `Result`
     pub fn with_slow_frames(
         epoch: &Epoch,
         est: &Estimate,

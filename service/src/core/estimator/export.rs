@@ -215,7 +215,6 @@ impl<M: DriftModel> Estimator<M> {
             counters: state.counters,
             measurement_period_ns: state.measurement_period_ns.max(1),
             slow: Default::default(),
-            own_turn: None,
         })
     }
 }
