@@ -263,7 +263,9 @@ pub fn run(args: &LatencyArgs) -> Result<(), BenchError> {
         std::fs::write(path, serde_json::to_string_pretty(&json)?)
             .map_err(BenchError::io(format!("cannot write {}", path.display())))?;
     }
-    if std::env::var_os("SSGC_BENCH_KEEP").is_none() { let _ = std::fs::remove_dir_all(&dir); }
+    if std::env::var_os("SSGC_BENCH_KEEP").is_none() {
+        let _ = std::fs::remove_dir_all(&dir);
+    }
     remove_shm(&format!("ssgcb{}n", std::process::id()));
     Ok(())
 }

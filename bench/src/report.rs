@@ -285,7 +285,10 @@ impl WaitSplit {
     /// Parses `hybrid wait: ESG samples taken A by polling, B on waking from the sleep, C
     /// after the WaitSet` out of a service log.
     pub fn from_log(log: &str) -> Option<WaitSplit> {
-        let line = log.lines().rev().find(|l| l.contains("hybrid wait: ESG samples taken"))?;
+        let line = log
+            .lines()
+            .rev()
+            .find(|l| l.contains("hybrid wait: ESG samples taken"))?;
         let after = line.split("taken").nth(1)?;
         let numbers: Vec<u64> = after
             .split(|c: char| !c.is_ascii_digit())

@@ -7,9 +7,9 @@
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
+use bus_schema::{AidingSample, EsgSample, ValidationError};
 use esg_model::drift_model::HarmonicDriftModel;
 use indicatif::{ProgressBar, ProgressStyle};
-use bus_schema::{AidingSample, EsgSample, ValidationError};
 use sensors_sim::payloads::{aiding_sample, esg_sample};
 use sensors_sim::scenario::Scenario;
 use sensors_sim::simulator::{SimStep, Simulator};

@@ -98,8 +98,11 @@ pub struct Epoch {
 pub struct SlowFrames {
     mount: Option<([u64; 2], Matrix3<f64>)>,
     latitude: Option<(u64, (f64, f64))>,
-    misalignment: Option<([u64; 3], (Matrix3<f64>, Matrix3<f64>))>,
+    misalignment: Option<([u64; 3], RotationAndJacobian)>,
 }
+
+/// `R(δ̂)` and `J_l(δ̂)`.
+type RotationAndJacobian = (Matrix3<f64>, Matrix3<f64>);
 
 impl SlowFrames {
     fn body_from_case_zero(&mut self, mount_azimuth: f64, mount_tilt: f64) -> Matrix3<f64> {
@@ -126,7 +129,7 @@ impl SlowFrames {
     }
 
     /// `R(δ̂)` and `J_l(δ̂)`.
-    fn misalignment(&mut self, misalignment: &[f64; 3]) -> (Matrix3<f64>, Matrix3<f64>) {
+    fn misalignment(&mut self, misalignment: &[f64; 3]) -> RotationAndJacobian {
         let key = misalignment.map(f64::to_bits);
         match self.misalignment {
             Some((k, r)) if k == key => r,
