@@ -12,6 +12,7 @@ use esg_model::drift_model::HarmonicDriftModel;
 use indicatif::{ProgressBar, ProgressStyle};
 use sensors_sim::payloads::{aiding_sample, esg_sample};
 use sensors_sim::scenario::Scenario;
+use sensors_sim::sensors::{AidingReading, EsgReading};
 use sensors_sim::simulator::{SimStep, Simulator};
 use sensors_sim::truth::TruthEpoch;
 use sensors_sim::truth_file::{TruthFile, TruthFileError};
@@ -119,9 +120,14 @@ pub struct Produced {
 impl Produced {
     /// The payloads of `step`.
     pub fn of(step: &SimStep) -> Self {
+        Self::from_readings(&step.esg, step.aiding.as_ref())
+    }
+
+    /// The payloads of one step's readings.
+    pub fn from_readings(esg: &EsgReading, aiding: Option<&AidingReading>) -> Self {
         let checked = |ok: Result<(), ValidationError>| ok.err();
-        let esg = esg_sample(&step.esg);
-        let aiding = step.aiding.as_ref().map(aiding_sample);
+        let esg = esg_sample(esg);
+        let aiding = aiding.map(aiding_sample);
         Self {
             esg: checked(esg.validate()).map_or(Ok(esg), Err),
             aiding: aiding.map(|a| checked(a.validate()).map_or(Ok(a), Err)),
@@ -230,10 +236,13 @@ pub fn drive(
     mut progress: impl FnMut(u64),
 ) -> Result<Driven, InProcessError> {
     let mut consumer = Consumer::new(config, calibration);
-    for (i, step) in Simulator::new(scenario).enumerate() {
-        let truth = step.aiding.is_some().then_some(&step.truth);
-        let produced = Produced::of(&step);
-        consumer.step(i as u64, &produced, truth, &mut observe, &mut progress)?;
+    let mut sim = Simulator::new(scenario);
+    let mut i = 0;
+    while let Some((truth, esg, aiding)) = sim.advance() {
+        let produced = Produced::from_readings(&esg, aiding.as_ref());
+        let truth = aiding.is_some().then_some(truth);
+        consumer.step(i, &produced, truth, &mut observe, &mut progress)?;
+        i += 1;
     }
     Ok(consumer.finish())
 }

@@ -86,24 +86,35 @@ impl Simulator {
 
     /// The next working step, or `None` after the last one. Allocation-free.
     pub fn next_step(&mut self) -> Option<SimStep> {
+        let (truth, esg, aiding) = self.advance()?;
+        Some(SimStep {
+            truth: *truth,
+            esg,
+            aiding,
+        })
+    }
+
+    /// [`Simulator::next_step`] with the truth borrowed from the model, not copied (it is a
+    /// large struct; in-process runs need it only at measurement instants).
+    pub fn advance(&mut self) -> Option<(&TruthEpoch, EsgReading, Option<AidingReading>)> {
         if self.next_index >= self.working_steps {
             return None;
         }
         let truth = if self.next_index == 0 {
-            *self.truth.epoch()
+            self.truth.epoch()
         } else {
-            *self.truth.step()
+            self.truth.step()
         };
-        let esg = self.sensors.esg(&truth);
+        let esg = self.sensors.esg(truth);
         let aiding = if self.steps_to_measurement == 0 {
             self.steps_to_measurement = self.steps_per_measurement;
-            Some(self.sensors.aiding(&truth))
+            Some(self.sensors.aiding(truth))
         } else {
             None
         };
         self.steps_to_measurement -= 1;
         self.next_index += 1;
-        Some(SimStep { truth, esg, aiding })
+        Some((truth, esg, aiding))
     }
 
     /// Working steps of the whole run.

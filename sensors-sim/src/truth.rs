@@ -45,7 +45,7 @@
 use core::f64::consts::TAU;
 
 use esg_model::chain::{
-    body_from_mount, geographic_from_body, ideal_mount, inertial_from_geographic,
+    body_from_mount, geographic_from_body, ideal_mount, inertial_from_geographic_at,
     mount_from_case_zero, pickoff_from_case,
 };
 use esg_model::earth::{sidereal_angle, wrap_two_pi, G0};
@@ -169,6 +169,10 @@ pub struct TruthModel {
     walk_rng: ChaCha8Rng,
     /// Normal gravity at the last (latitude, height), by their bits.
     gravity: ((u64, u64), f64),
+    /// (sin φ, cos φ) of the last latitude, by its bits.
+    lat_sin_cos: (u64, (f64, f64)),
+    /// The velocity over ground at the last course, by its bits.
+    course_velocity: (u64, Vec3<Geographic>),
     current: TruthEpoch,
 }
 
@@ -188,6 +192,7 @@ impl TruthModel {
         let (mount_azimuth, mount_tilt) = ideal_mount(attitude.heading, position.lat);
         let misalignment_rad = scenario.misalignment_rad();
         let walk = scenario.esg.drift_random_walk_deg_h_per_sqrt_h;
+        let velocity = motion.velocity_geographic(attitude.course);
         let mut model = Self {
             motion,
             model: HarmonicDriftModel,
@@ -203,6 +208,8 @@ impl TruthModel {
                 (position.lat.to_bits(), position.height.to_bits()),
                 normal_gravity(position.lat, position.height),
             ),
+            lat_sin_cos: (position.lat.to_bits(), position.lat.sin_cos()),
+            course_velocity: (attitude.course.to_bits(), velocity),
             current: TruthEpoch {
                 step: 0,
                 t_ns: 0,
@@ -233,16 +240,15 @@ impl TruthModel {
                 c_enh_deg_h: scenario.c_enh_deg_h(),
             },
         };
-        let mut first = model.current;
-        let velocity = model.motion.velocity_geographic(attitude.course);
-        model.set_kinematics(&mut first, 0, &position, &attitude, &velocity);
-        first.drift_inertial = model.drift(
-            &first,
+        model.set_kinematics(0, &position, &attitude, &velocity);
+        let first = &model.current;
+        let drift = model.drift(
+            first,
             &first.h1_inertial,
             &first.coefficients_deg_h,
             &first.specific_force_case_g(),
         );
-        model.current = first;
+        model.current.drift_inertial = drift;
         model
     }
 
@@ -267,32 +273,40 @@ impl TruthModel {
         let step = current.step + 1;
         let t_s = self.time_s(step);
         let attitude = self.motion.attitude(t_s);
-        let velocity = self.motion.velocity_geographic(attitude.course);
+        let velocity = self.velocity_at(attitude.course);
+        let current = &self.current;
         let position = advance_position(&current.position(), &current.velocity, &velocity, self.dt);
         let h0 = current.h1_inertial;
         let w0 = current.drift_inertial;
         let coefficients = current.coefficients_deg_h;
 
-        // The new epoch is built in place: the previous one is no longer needed.
-        let mut next = self.current;
-        self.set_kinematics(&mut next, step, &position, &attitude, &velocity);
-        let n_case = next.specific_force_case_g();
+        // The new epoch is built in place (no copy of it): the previous one is not needed.
+        self.set_kinematics(step, &position, &attitude, &velocity);
+        let n_case = self.current.specific_force_case_g();
 
         // Heun on the rotation rate, coefficients held over the step.
         let predicted = rotate(&h0, &w0.v, self.dt);
-        let w1 = self.drift(&next, &predicted, &coefficients, &n_case);
-        next.h1_inertial = rotate(&h0, &(w0.v + w1.v), 0.5 * self.dt);
+        let w1 = self.drift(&self.current, &predicted, &coefficients, &n_case);
+        self.current.h1_inertial = rotate(&h0, &(w0.v + w1.v), 0.5 * self.dt);
 
         if self.walk_sigma > 0.0 {
-            for k in next.coefficients_deg_h.iter_mut() {
+            for k in self.current.coefficients_deg_h.iter_mut() {
                 let n: f64 = self.walk_rng.sample(StandardNormal);
                 *k += self.walk_sigma * n;
             }
         }
-        next.drift_inertial =
-            self.drift(&next, &next.h1_inertial, &next.coefficients_deg_h, &n_case);
-        self.current = next;
+        let next = &self.current;
+        let drift = self.drift(next, &next.h1_inertial, &next.coefficients_deg_h, &n_case);
+        self.current.drift_inertial = drift;
         &self.current
+    }
+
+    /// The velocity over ground at `course` (the last one kept: constant on a straight leg).
+    fn velocity_at(&mut self, course: f64) -> Vec3<Geographic> {
+        if self.course_velocity.0 != course.to_bits() {
+            self.course_velocity = (course.to_bits(), self.motion.velocity_geographic(course));
+        }
+        self.course_velocity.1
     }
 
     /// Seconds since the epoch of working step `step`.
@@ -300,10 +314,10 @@ impl TruthModel {
         (step * self.period_ns) as f64 * 1e-9
     }
 
-    /// Fills time, attitude, position, the frame chain and the specific force of `epoch`.
+    /// Fills time, attitude, position, the frame chain and the specific force of the current
+    /// epoch.
     fn set_kinematics(
         &mut self,
-        epoch: &mut TruthEpoch,
         step: u64,
         position: &Position,
         attitude: &Attitude,
@@ -315,14 +329,19 @@ impl TruthModel {
         let sidereal = sidereal_angle(t_ns);
         let case_angle = wrap_two_pi(TAU * (t_s * self.modulation_freq).fract());
 
+        // sin/cos of the latitude change only with the position (not at all when moored).
+        if self.lat_sin_cos.0 != position.lat.to_bits() {
+            self.lat_sin_cos = (position.lat.to_bits(), position.lat.sin_cos());
+        }
         let inertial_from_geographic =
-            inertial_from_geographic(position.lat, position.lon, sidereal);
+            inertial_from_geographic_at(self.lat_sin_cos.1, position.lon, sidereal);
         let geographic_from_body =
             geographic_from_body(attitude.heading, attitude.pitch, attitude.roll);
         let body_from_case: Dcm<Body, Case> =
             Dcm::from_matrix(self.body_from_case_zero * rz(case_angle));
         let velocity = *velocity;
 
+        let epoch = &mut self.current;
         epoch.step = step;
         epoch.t_ns = t_ns;
         epoch.t_s = t_s;

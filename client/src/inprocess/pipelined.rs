@@ -95,10 +95,15 @@ fn produce(scenario: &Scenario, full: &SyncSender<Batch>, empty: &Receiver<Batch
     while let Ok(mut batch) = empty.recv() {
         batch.steps.clear();
         batch.truths.clear();
-        for step in sim.by_ref().take(BATCH) {
-            batch.steps.push(Produced::of(&step));
-            if step.aiding.is_some() {
-                batch.truths.push(step.truth);
+        while batch.steps.len() < BATCH {
+            let Some((truth, esg, aiding)) = sim.advance() else {
+                break;
+            };
+            batch
+                .steps
+                .push(Produced::from_readings(&esg, aiding.as_ref()));
+            if aiding.is_some() {
+                batch.truths.push(*truth);
             }
         }
         if batch.steps.is_empty() || full.send(batch).is_err() {

@@ -6,7 +6,8 @@
 
 use super::state::{StateRow, C_ENH, DELTA, H1, H3, K0, N};
 use esg_model::chain::{
-    body_from_case_at, body_from_case_zero, geographic_from_body, inertial_from_geographic_at,
+    body_from_case_at, body_from_case_zero, geographic_from_body, inertial_from_geographic,
+    inertial_from_geographic_at,
 };
 use esg_model::drift_model::{perpendicular, DriftModel, N_COEFFS};
 use esg_model::earth::{radii_of_curvature, sidereal_angle, RAD_S_PER_DEG_H};
@@ -85,8 +86,6 @@ pub struct Epoch {
     pub lon: f64,
     /// Sidereal angle S, rad.
     pub sidereal: f64,
-    /// (sin φ, cos φ) of `lat`.
-    lat_sin_cos: (f64, f64),
 }
 
 /// What a working step takes from inputs that change seldom or never, kept across steps and
@@ -172,7 +171,7 @@ impl Epoch {
         )
     }
 
-    /// [`Epoch::new`] with the mount and the latitude's sine and cosine from `slow`.
+    /// [`Epoch::new`] with the mount from `slow`.
     #[allow(clippy::too_many_arguments)]
     #[inline]
     pub fn with_slow_frames(
@@ -202,13 +201,17 @@ impl Epoch {
             lat,
             lon,
             sidereal: sidereal_angle(t_ns),
-            lat_sin_cos: slow.latitude_sin_cos(lat),
         }
     }
 
     /// `C^i_h`.
     pub fn inertial_from_geographic(&self) -> Dcm<Inertial, Geographic> {
-        inertial_from_geographic_at(self.lat_sin_cos, self.lon, self.sidereal)
+        inertial_from_geographic(self.lat, self.lon, self.sidereal)
+    }
+
+    /// `C^i_h` with the latitude's sine and cosine from `slow`.
+    fn inertial_from_geographic_with(&self, slow: &mut SlowFrames) -> Dcm<Inertial, Geographic> {
+        inertial_from_geographic_at(slow.latitude_sin_cos(self.lat), self.lon, self.sidereal)
     }
 
     /// `h^kp = C^kp_kn(δ̂) h1^kn,S`, the measured spin axis in case axes.
@@ -265,14 +268,15 @@ impl EpochFrames {
         Self::with_slow_frames(epoch, est, &mut SlowFrames::default())
     }
 
-    /// [`EpochFrames::new`] with `R(δ̂)` and `J_l(δ̂)` from `slow`.
+    /// [`EpochFrames::new`] with the latitude's sine and cosine, `R(δ̂)` and `J_l(δ̂)` from
+    /// `slow`.
     #[inline] // built in the caller's frame, not copied out of a `Result`
     pub fn with_slow_frames(
         epoch: &Epoch,
         est: &Estimate,
         slow: &mut SlowFrames,
     ) -> Result<Self, TriadError> {
-        let c_i_h = epoch.inertial_from_geographic();
+        let c_i_h = epoch.inertial_from_geographic_with(slow);
         let (rx_pitch, ry_roll) = (rx(epoch.pitch), ry(epoch.roll));
         let level_from_body = rx_pitch * ry_roll;
         let (case_from_pickoff, left_jacobian_of_delta) = slow.misalignment(&est.misalignment);
