@@ -263,6 +263,7 @@ pub fn run(args: &LatencyArgs) -> Result<(), BenchError> {
         std::fs::write(path, serde_json::to_string_pretty(&json)?)
             .map_err(BenchError::io(format!("cannot write {}", path.display())))?;
     }
+    // SSGC_BENCH_KEEP set: keep the run's directory (the service logs) for a diagnosis.
     if std::env::var_os("SSGC_BENCH_KEEP").is_none() {
         let _ = std::fs::remove_dir_all(&dir);
     }
