@@ -6,12 +6,6 @@
 //! sample: the WaitSet still drains the listeners, keeps its deadlines and reports the status
 //! period).
 //!
-//! The WaitSet's timeout has millisecond resolution (epoll, rounded up): the loop sleeps
-//! there for the whole milliseconds before the wake-up time and the rest in `clock_nanosleep`.
-//! Before, the rounding put every wake-up up to 1 ms late at the same phase of every period,
-//! after the sample, whose event then woke the loop: the strategy never polled (`ssgc-bench
-//! latency` prints where the samples were taken).
-//!
 //! Sleeping in the WaitSet (not `Node::wait`) means that whatever comes during the sleep wakes
 //! the loop at once: a sample earlier than predicted (a producer faster than the working rate,
 //! `--speed max`), the aiding, a control request, the status period, a deadline or a signal.
@@ -23,7 +17,15 @@
 //! lead, so at 100 Hz the strategy costs roughly lead / period of a core (2–5 %).
 //!
 //! Latency close to the busy strategy's at a few per cent of a core while the producer keeps
-//! its rate; otherwise it behaves as the event strategy.
+//! its rate; otherwise it behaves as the event strategy, and while the poll keeps missing the
+//! samples (a machine whose CPUs are taken preempts it) it waits as the event strategy does,
+//! at the event strategy's CPU ([`LockIn`]).
+//!
+//! The WaitSet's timeout has millisecond resolution (epoll, rounded up): the loop sleeps
+//! there for the whole milliseconds before the wake-up time and the rest in `clock_nanosleep`.
+//! Before, the rounding put every wake-up up to 1 ms late at the same phase of every period,
+//! after the sample, whose event then woke the loop: the strategy never polled (`ssgc-bench
+//! latency` prints where the samples were taken).
 
 use core::time::Duration;
 
@@ -54,9 +56,14 @@ pub fn run(bus: &Bus, processor: &mut Processor) -> Result<Stop, LoopError> {
         let mut phase = Phase::new(period);
         let mut oversleep = Oversleep::default();
         let mut backlog = true;
+        let mut lock = LockIn::default();
         loop {
             let mut polled = 0;
-            if let (false, Some(due)) = (backlog, phase.next_due()) {
+            let due = (!backlog && lock.wants_poll())
+                .then(|| phase.next_due())
+                .flatten();
+            let tried = due.is_some();
+            if let Some(due) = due {
                 let lead = (LEAD_NS + oversleep.estimate()).min(period / 2);
                 let wake_at = due.saturating_sub(lead);
                 let mut now = monotonic_ns();
@@ -88,6 +95,7 @@ pub fn run(bus: &Bus, processor: &mut Processor) -> Result<Stop, LoopError> {
                 }
                 if taken > 0 {
                     by_sleep += taken;
+                    lock.record(false);
                     observe(processor, &mut phase);
                     backlog = taken > 1;
                     continue;
@@ -107,6 +115,11 @@ pub fn run(bus: &Bus, processor: &mut Processor) -> Result<Stop, LoopError> {
             let taken = processor.cycle(bus, wake)?;
             by_poll += polled;
             by_waitset += taken;
+            match (tried, polled + taken > 0) {
+                (true, true) => lock.record(polled > 0),
+                (false, true) => lock.skip(),
+                (_, false) => {}
+            }
             if let Some(stop) = stop {
                 return Ok(stop);
             }
@@ -157,6 +170,75 @@ fn sleep_until(wake_ns: u64) {
 fn observe(processor: &Processor, phase: &mut Phase) {
     if let Some(published) = processor.last_esg_publish_mono_ns() {
         phase.observe(published);
+    }
+}
+
+/// Whether the poll pays: of the last 16 samples the loop tried to poll for, how many the
+/// poll took. While fewer than half, the loop waits as the event strategy does (no sleep to a
+/// lead, no poll: on a machine whose CPUs are taken the poll is preempted and misses the
+/// sample anyway), and tries the poll again on every [`LockIn::PROBE_EVERY`]-th sample; one
+/// sample taken by such a probe locks in again.
+///
+/// ```
+/// use ssgc_service::shell::wait_hybrid::LockIn;
+///
+/// let mut lock = LockIn::default();
+/// assert!(lock.wants_poll());
+/// for _ in 0..9 {
+///     lock.record(false); // the sample came after the poll window
+/// }
+/// assert!(!lock.wants_poll()); // 7 of the last 16: wait for the event
+/// for _ in 0..LockIn::PROBE_EVERY {
+///     lock.skip();
+/// }
+/// assert!(lock.wants_poll()); // a probe
+/// lock.record(true);
+/// assert!(lock.wants_poll()); // locked in again
+/// ```
+#[derive(Debug, Clone, Copy)]
+pub struct LockIn {
+    /// One bit per sample tried, newest lowest: 1 = taken by the poll.
+    hits: u16,
+    /// Samples taken without trying since the last try.
+    skipped: u32,
+}
+
+impl Default for LockIn {
+    /// Locked in: the first samples are tried.
+    fn default() -> Self {
+        Self {
+            hits: u16::MAX,
+            skipped: 0,
+        }
+    }
+}
+
+impl LockIn {
+    /// Samples between two probes while not locked in.
+    pub const PROBE_EVERY: u32 = 16;
+
+    fn locked(&self) -> bool {
+        self.hits.count_ones() >= 8
+    }
+
+    /// Whether to sleep to the lead and poll for the next sample.
+    pub fn wants_poll(&self) -> bool {
+        self.locked() || self.skipped >= Self::PROBE_EVERY
+    }
+
+    /// A sample the loop tried to poll for: taken by the poll or not.
+    pub fn record(&mut self, by_poll: bool) {
+        self.hits = if by_poll && !self.locked() {
+            u16::MAX
+        } else {
+            (self.hits << 1) | u16::from(by_poll)
+        };
+        self.skipped = 0;
+    }
+
+    /// A sample taken without trying.
+    pub fn skip(&mut self) {
+        self.skipped = self.skipped.saturating_add(1);
     }
 }
 
