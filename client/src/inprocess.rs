@@ -13,7 +13,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use sensors_sim::payloads::{aiding_sample, esg_sample};
 use sensors_sim::scenario::Scenario;
 use sensors_sim::sensors::{AidingReading, EsgReading};
-use sensors_sim::simulator::{SimStep, Simulator};
+use sensors_sim::simulator::Simulator;
 use sensors_sim::truth::TruthEpoch;
 use sensors_sim::truth_file::{TruthFile, TruthFileError};
 use ssgc_service::core::estimator::{Estimator, StepError, StepOutput};
@@ -118,19 +118,12 @@ pub struct Produced {
 }
 
 impl Produced {
-    /// The payloads of `step`.
-    pub fn of(step: &SimStep) -> Self {
-        Self::from_readings(&step.esg, step.aiding.as_ref())
-    }
-
     /// The payloads of one step's readings.
     pub fn from_readings(esg: &EsgReading, aiding: Option<&AidingReading>) -> Self {
-        let checked = |ok: Result<(), ValidationError>| ok.err();
         let esg = esg_sample(esg);
-        let aiding = aiding.map(aiding_sample);
         Self {
-            esg: checked(esg.validate()).map_or(Ok(esg), Err),
-            aiding: aiding.map(|a| checked(a.validate()).map_or(Ok(a), Err)),
+            esg: esg.validate().map(|()| esg),
+            aiding: aiding.map(aiding_sample).map(|a| a.validate().map(|()| a)),
         }
     }
 }
