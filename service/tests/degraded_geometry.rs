@@ -124,19 +124,16 @@ fn a_lockout_of_gated_innovations_reopens_the_covariance_and_the_filter_converge
 }
 
 #[test]
-fn a_schmidt_update_leaves_the_parameters_alone_while_the_spin_axis_is_uncertain() {
-    // The paper's coarse start (100′, σ 120′) with the consider option at 10′.
+fn a_correction_start_considers_the_parameters_until_the_spin_axis_is_known() {
+    // The paper's coarse start (100′, σ 120′) with the default Schmidt phase (3′).
     let mut sc = common::load("paper-fig3-correction.toml");
     sc.time.duration_h = 1.0;
     let mut est = common::estimator(&sc);
-    let limit = 10.0 * ARCMIN;
-    est.set_tuning(FilterTuning {
-        consider_parameters_above_sigma: limit,
-        ..*est.tuning()
-    });
+    let limit = est.tuning().consider_parameters_above_sigma;
+    assert!(limit.is_finite(), "the Schmidt phase is on by default");
     let mut considered = 0;
+    let mut phase_over = false;
     let mut moved_after = false;
-    let mut before = None;
     for step in common::simulator(&sc) {
         let sigma = est.covariance().spin_axis_sigma();
         let params = (*est.coefficients(), *est.misalignment(), *est.c_enh());
@@ -148,9 +145,10 @@ fn a_schmidt_update_leaves_the_parameters_alone_while_the_spin_axis_is_uncertain
         let updates = est.counters().updates;
         common::feed(&mut est, &step).unwrap();
         if est.counters().updates == updates + 1 {
-            before.get_or_insert(params);
             let now = (*est.coefficients(), *est.misalignment(), *est.c_enh());
-            if sigma > limit {
+            // The phase ends for good at the first update with σ at or below the limit.
+            phase_over |= sigma <= limit;
+            if !phase_over {
                 // x̂ of the parameters untouched, their covariance updated.
                 assert_eq!(now, params);
                 let p_now = est
@@ -171,4 +169,26 @@ fn a_schmidt_update_leaves_the_parameters_alone_while_the_spin_axis_is_uncertain
         moved_after,
         "the parameters never moved after the spin axis settled"
     );
+}
+
+#[test]
+fn a_calibration_start_has_no_schmidt_phase() {
+    // In calibration the spin-axis σ stays above 3′ while the drift σ is large: considering
+    // the parameters there would keep them from ever being learned.
+    let mut sc = common::load("paper-fig3-calibration.toml");
+    sc.time.duration_h = 0.01;
+    let mut est = common::estimator(&sc);
+    let mut first = None;
+    for step in common::simulator(&sc) {
+        let sigma = est.covariance().spin_axis_sigma();
+        let params = *est.coefficients();
+        let updates = est.counters().updates;
+        common::feed(&mut est, &step).unwrap();
+        if est.counters().updates == updates + 1 && first.is_none() {
+            first = Some((sigma, params != *est.coefficients()));
+        }
+    }
+    let (sigma, moved) = first.expect("an update");
+    assert!(sigma > est.tuning().consider_parameters_above_sigma, "σ {sigma}");
+    assert!(moved, "the first calibration update left the coefficients alone");
 }

@@ -173,10 +173,12 @@ pub struct FilterTuning {
     pub iterate_above_sigma: f64,
     /// Iterations of the iterated update (1: the plain EKF update).
     pub max_iterations: u32,
-    /// While the spin-axis σ exceeds this (rad), updates correct ĥ1 only and *consider* the
-    /// parameters (Schmidt): their gain rows are zero, their covariance and correlations are
-    /// still updated (Joseph form holds for any gain). A large initial heading error would
-    /// otherwise drag δ, C_ENH and k1N by several σ through the nonlinear first minutes.
+    /// After a correction-mode start (or a re-opened P in correction), updates correct ĥ1
+    /// only and *consider* the parameters (Schmidt: zero gain rows, covariance and
+    /// correlations still updated, the Joseph form holds for any gain) until the spin-axis σ
+    /// first falls below this, rad. A coarse start would otherwise let the first hour's
+    /// spin-axis errors drag δ, C_ENH and k1N by several σ (docs/filter-tuning.md). Not in
+    /// calibration: there the spin-axis σ is held up by the drift σ the update must learn.
     pub consider_parameters_above_sigma: f64,
     /// The heading is degraded when 1 − G_K (≈ cos² of the spin axis's elevation in the
     /// level frame) is below this: cos² 85° by default, the §4 latitude limit.
@@ -205,15 +207,19 @@ impl Default for FilterTuning {
             ref_heading_sigma: None,
             gate_probability: 0.9999,
             iterate_above_sigma: 10.0 * ARCMIN,
-            max_iterations: 5,
-            // Off by default: the documented figures were measured without it.
-            consider_parameters_above_sigma: f64::INFINITY,
+            // The plain update: iterating a coarse start moves ĥ1 the wrong way
+            // (docs/filter-tuning.md).
+            max_iterations: 1,
+            consider_parameters_above_sigma: DEFAULT_CONSIDER_ABOVE_SIGMA,
             min_triad_conditioning: DEFAULT_MIN_TRIAD_CONDITIONING,
             map_min_conditioning: DEFAULT_MAP_MIN_CONDITIONING,
             recover_after_gated: 60,
         }
     }
 }
+
+/// 3′: the Schmidt phase of a coarse correction start ends there (docs/filter-tuning.md).
+pub const DEFAULT_CONSIDER_ABOVE_SIGMA: f64 = 3.0 * ARCMIN;
 
 /// cos² 85°: the triad conditioning at the §4 latitude limit for a polar spin axis.
 pub const DEFAULT_MIN_TRIAD_CONDITIONING: f64 = 0.007_596_123_493_895_97;
@@ -327,6 +333,8 @@ pub struct Estimator<M: DriftModel = HarmonicDriftModel> {
     /// Innovations gated in a row.
     consecutive_gated: u32,
     recovered_now: bool,
+    /// In the Schmidt phase of a correction start (see `consider_parameters_above_sigma`).
+    considering: bool,
     geometry: Option<StepGeometry>,
     last_update: UpdateRecord,
     counters: FilterCounters,
@@ -402,6 +410,7 @@ impl<M: DriftModel> Estimator<M> {
             step_dt: 0.0,
             consecutive_gated: 0,
             recovered_now: false,
+            considering: false,
             geometry: None,
             last_update: UpdateRecord {
                 innovations: [f64::NAN; 2],
@@ -846,7 +855,10 @@ impl<M: DriftModel> Estimator<M> {
         } else {
             1
         };
-        let consider = spin_axis_sigma > self.tuning.consider_parameters_above_sigma;
+        if spin_axis_sigma <= self.tuning.consider_parameters_above_sigma {
+            self.considering = false;
+        }
+        let consider = self.considering;
         let int = self.int;
         let result = match self.mode {
             Mode::Calibration => {
@@ -1031,6 +1043,7 @@ impl<M: DriftModel> Estimator<M> {
             &self.initial_sigmas(heading_sigma, position.lat),
             &self.tuning.process,
         );
+        self.considering = self.mode == Mode::Correction;
     }
 
     /// INIT → a working mode once position and a usable heading are known: ĥ1^i(t0) =
@@ -1062,6 +1075,7 @@ impl<M: DriftModel> Estimator<M> {
             r.own_at_fix = heading;
         }
         self.mode = mode;
+        self.considering = mode == Mode::Correction;
         Ok(true)
     }
 }

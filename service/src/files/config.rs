@@ -13,8 +13,8 @@
 //! | `filter.switch_to_correction_at_s` | none (switch on command) | > 0, not with start_mode = "correction" |
 //! | `filter.gate_probability` | 0.9999 | in (0, 1) |
 //! | `filter.iterated_update_sigma_arcmin` | 10 | ≥ 0 |
-//! | `filter.iterated_update_max_iterations` | 5 (1: plain linear update) | ≥ 1 |
-//! | `filter.consider_parameters_above_sigma_arcmin` | none (off); e.g. 10: Schmidt update of ĥ1 only while the spin-axis σ is above (docs/filter-tuning.md) | ≥ 0 |
+//! | `filter.iterated_update_max_iterations` | 1 (the plain update; more iterate Gauss–Newton, which a coarse start does not want: docs/filter-tuning.md) | ≥ 1 |
+//! | `filter.consider_parameters_above_sigma_arcmin` | 3: after a correction-mode start, updates correct ĥ1 only (Schmidt) until the spin-axis σ first falls below it (docs/filter-tuning.md); 0: off | ≥ 0 |
 //! | `filter.heading_degraded_above_elevation_deg` | 85 (the spin axis's elevation, ≈ 1 − G_K = cos²) | in (0, 90) |
 //! | `filter.drift_mapped_with_mean_heading_above_elevation_deg` | 80 | in (0, 90), ≤ the degraded limit |
 //! | `filter.recover_after_gated` | 60 (innovations gated in a row; 0 never) | ≥ 0 |
@@ -131,10 +131,9 @@ pub struct FilterConfig {
     /// Iterate the update while the spin-axis σ exceeds this (ALGORITHMS.md §5.3).
     pub iterated_update_sigma_arcmin: f64,
     pub iterated_update_max_iterations: u32,
-    /// While the spin-axis σ exceeds this, updates correct ĥ1 only (Schmidt, the parameters
-    /// considered): the nonlinear first minutes of a coarse start leave them alone.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub consider_parameters_above_sigma_arcmin: Option<f64>,
+    /// After a correction-mode start, updates correct ĥ1 only (Schmidt, the parameters
+    /// considered) until the spin-axis σ first falls below this; 0: off.
+    pub consider_parameters_above_sigma_arcmin: f64,
     /// The heading is flagged degraded, and the drift mapped with the last good one, while the
     /// spin axis is steeper than this in the level frame (the triad carries no azimuth at 90°).
     pub heading_degraded_above_elevation_deg: f64,
@@ -156,8 +155,8 @@ impl Default for FilterConfig {
             switch_to_correction_at_s: None,
             gate_probability: 0.9999,
             iterated_update_sigma_arcmin: 10.0,
-            iterated_update_max_iterations: 5,
-            consider_parameters_above_sigma_arcmin: None,
+            iterated_update_max_iterations: 1,
+            consider_parameters_above_sigma_arcmin: 3.0,
             heading_degraded_above_elevation_deg: 85.0,
             drift_mapped_with_mean_heading_above_elevation_deg: 80.0,
             recover_after_gated: 60,
@@ -363,9 +362,10 @@ impl ServiceConfig {
                 format!("must be within (0, heading_degraded_above_elevation_deg = {e}] (got {m})"),
             ));
         }
-        if let Some(s) = filter.consider_parameters_above_sigma_arcmin {
-            non_negative("filter.consider_parameters_above_sigma_arcmin", s)?;
-        }
+        non_negative(
+            "filter.consider_parameters_above_sigma_arcmin",
+            filter.consider_parameters_above_sigma_arcmin,
+        )?;
         if filter.iterated_update_max_iterations == 0 {
             return Err(invalid(
                 "filter.iterated_update_max_iterations",

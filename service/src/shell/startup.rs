@@ -133,9 +133,11 @@ pub fn filter_tuning(config: &ServiceConfig) -> FilterTuning {
         gate_probability: f.gate_probability,
         iterate_above_sigma: f.iterated_update_sigma_arcmin * ARCMIN,
         max_iterations: f.iterated_update_max_iterations,
-        consider_parameters_above_sigma: f
-            .consider_parameters_above_sigma_arcmin
-            .map_or(f64::INFINITY, |s| s * ARCMIN),
+        // 0 (off): every σ is below an infinite threshold, so the phase ends at once.
+        consider_parameters_above_sigma: match f.consider_parameters_above_sigma_arcmin {
+            s if s > 0.0 => s * ARCMIN,
+            _ => f64::INFINITY,
+        },
         min_triad_conditioning: f
             .heading_degraded_above_elevation_deg
             .to_radians()

@@ -171,6 +171,10 @@ impl<M: DriftModel> Estimator<M> {
             return Err(StateError::Estimate);
         }
         let tuning = state.tuning;
+        // Not stored: a checkpoint taken in the Schmidt phase of a correction start has its
+        // spin-axis σ still above the threshold.
+        let considering = state.mode == Mode::Correction
+            && cov.spin_axis_sigma() > tuning.consider_parameters_above_sigma;
         Ok(Self {
             model,
             mode: state.mode,
@@ -210,6 +214,7 @@ impl<M: DriftModel> Estimator<M> {
             step_dt: state.step_dt,
             consecutive_gated: state.consecutive_gated,
             recovered_now: false,
+            considering,
             geometry: None,
             last_update: state.last_update,
             counters: state.counters,
