@@ -125,12 +125,15 @@ fn a_lockout_of_gated_innovations_reopens_the_covariance_and_the_filter_converge
 
 #[test]
 fn a_correction_start_considers_the_parameters_until_the_spin_axis_is_known() {
-    // The paper's coarse start (100′, σ 120′) with the default Schmidt phase (3′).
+    // The paper's coarse start (100′, σ 120′) with a Schmidt phase down to 3′.
     let mut sc = common::load("paper-fig3-correction.toml");
     sc.time.duration_h = 1.0;
     let mut est = common::estimator(&sc);
-    let limit = est.tuning().consider_parameters_above_sigma;
-    assert!(limit.is_finite(), "the Schmidt phase is on by default");
+    let limit = 3.0 * ARCMIN;
+    est.set_tuning(FilterTuning {
+        consider_parameters_above_sigma: limit,
+        ..*est.tuning()
+    });
     let mut considered = 0;
     let mut phase_over = false;
     let mut moved_after = false;
@@ -178,6 +181,10 @@ fn a_calibration_start_has_no_schmidt_phase() {
     let mut sc = common::load("paper-fig3-calibration.toml");
     sc.time.duration_h = 0.01;
     let mut est = common::estimator(&sc);
+    est.set_tuning(FilterTuning {
+        consider_parameters_above_sigma: 3.0 * ARCMIN,
+        ..*est.tuning()
+    });
     let mut first = None;
     for step in common::simulator(&sc) {
         let sigma = est.covariance().spin_axis_sigma();
@@ -189,6 +196,12 @@ fn a_calibration_start_has_no_schmidt_phase() {
         }
     }
     let (sigma, moved) = first.expect("an update");
-    assert!(sigma > est.tuning().consider_parameters_above_sigma, "σ {sigma}");
-    assert!(moved, "the first calibration update left the coefficients alone");
+    assert!(
+        sigma > est.tuning().consider_parameters_above_sigma,
+        "σ {sigma}"
+    );
+    assert!(
+        moved,
+        "the first calibration update left the coefficients alone"
+    );
 }

@@ -382,3 +382,47 @@ fn correction_pair_principal_direction_is_the_vertical_channel() {
     }
     let _ = unit(0);
 }
+
+#[test]
+fn the_vertical_retraction_agrees_to_first_order_and_keeps_the_azimuth_out_of_z_v() {
+    for (i, p) in points().iter().enumerate() {
+        let up = p.epoch.inertial_from_geographic().m.column(2).into_owned();
+        // First order: the same H row as the great-circle move (central differences).
+        let hv = vertical_jacobian(&p.est, &p.epoch, &p.int);
+        for c in [0, 1] {
+            let e = eps(c);
+            let vp = vertical_measurement(
+                &p.est.moved_about_vertical(&scaled(c, e), &p.int, &up).0,
+                &p.epoch,
+            );
+            let vm = vertical_measurement(
+                &p.est.moved_about_vertical(&scaled(c, -e), &p.int, &up).0,
+                &p.epoch,
+            );
+            let fd = (vp - vm) / (2.0 * e);
+            assert!(
+                (fd - hv[c]).abs() < 1e-6 * hv[c].abs().max(1.0),
+                "point {i}, state {c}: fd {fd}, analytic {}",
+                hv[c]
+            );
+        }
+        // A 2° move along up × ĥ1 (a heading error): about the vertical, up · ĥ1 and so z_v
+        // stay exactly the same; along the great circle they change by the curvature.
+        // (In the int frame of ĥ1 itself, which an update builds before the next one.)
+        let int = quasi_inertial_frame(&p.est.h1).unwrap();
+        let east = up.cross(&p.est.h1.v).normalize();
+        let q = int.m;
+        let a = 2.0_f64.to_radians();
+        let mut x = [0.0; N];
+        x[0] = a * q.row(0).dot(&east.transpose());
+        x[1] = a * q.row(2).dot(&east.transpose());
+        let (about, rot) = p.est.moved_about_vertical(&x, &int, &up);
+        let great = p.est.moved(&x, &int);
+        let z0 = up.dot(&p.est.h1.v);
+        assert!((up.dot(&about.h1.v) - z0).abs() < 1e-14, "point {i}");
+        let curvature = (up.dot(&great.h1.v) - z0).abs();
+        assert!(curvature > 1e-5 * z0.abs(), "point {i}: {curvature}");
+        // The returned rotation is the one that moved ĥ1.
+        assert!((rot * p.est.h1.v - about.h1.v).norm() < 1e-14, "point {i}");
+    }
+}

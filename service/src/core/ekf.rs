@@ -167,6 +167,15 @@ impl Covariance {
         out
     }
 
+    /// Re-expresses Δh (the first two states) in new axes, Δh' = T Δh: P ← J P Jᵀ with
+    /// J = diag(T, I). Only right after an update, when Φ_k is the identity.
+    pub fn rebase_spin_axis(&mut self, t: &Matrix2<f64>) {
+        let mut r = SMatrix::<f64, 2, N>::zeros();
+        r.fixed_view_mut::<2, 2>(0, 0).copy_from(t);
+        self.p = Self::congruence(&r, &self.p);
+        self.symmetrize();
+    }
+
     /// P ← Φ P Φᵀ + Q_k, Q_k = ½ (Φ Q Φᵀ + Q) T (trapezoid); restarts the accumulation.
     pub fn propagate(&mut self) {
         let r = self.phi_rows();
@@ -336,6 +345,45 @@ fn is_positive_definite(p: &StateMatrix) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_rebase_carries_the_variance_of_every_direction_over() {
+        let mut sigmas = [0.0; N];
+        for (i, v) in sigmas.iter_mut().enumerate() {
+            *v = 1e-3 * (1.0 + i as f64);
+        }
+        let noise = ProcessNoise {
+            spin_axis: 0.0,
+            coefficients: 0.0,
+            misalignment: 0.0,
+            c_enh: 0.0,
+        };
+        let mut c = Covariance::from_sigmas(&sigmas, &noise);
+        // Correlate Δh with a parameter and with each other first.
+        let mut p = *c.matrix();
+        p[(0, 1)] = 0.5 * sigmas[0] * sigmas[1];
+        p[(1, 0)] = p[(0, 1)];
+        p[(0, 5)] = 0.3 * sigmas[0] * sigmas[5];
+        p[(5, 0)] = p[(0, 5)];
+        c.set_matrix(p);
+        let (s, co) = 0.3_f64.sin_cos();
+        let t = Matrix2::new(co, -s, s, co);
+        c.rebase_spin_axis(&t);
+        assert!(c.is_positive_definite());
+        let q = c.matrix();
+        for u in [[1.0, 0.0], [0.0, 1.0], [0.6, 0.8]] {
+            let old =
+                u[0] * u[0] * p[(0, 0)] + 2.0 * u[0] * u[1] * p[(0, 1)] + u[1] * u[1] * p[(1, 1)];
+            let w = t * nalgebra::Vector2::new(u[0], u[1]);
+            let new =
+                w[0] * w[0] * q[(0, 0)] + 2.0 * w[0] * w[1] * q[(0, 1)] + w[1] * w[1] * q[(1, 1)];
+            assert!((old - new).abs() < 1e-15 * old, "{old} {new}");
+        }
+        // The parameters and their own block are untouched; their correlation follows Δh.
+        assert_eq!(q.fixed_view::<18, 18>(2, 2), p.fixed_view::<18, 18>(2, 2));
+        assert!((q[(0, 5)] - co * p[(0, 5)]).abs() < 1e-18);
+        assert!((q[(1, 5)] - s * p[(0, 5)]).abs() < 1e-18);
+    }
 
     #[test]
     fn chi2_thresholds_match_tables() {

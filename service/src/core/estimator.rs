@@ -24,7 +24,7 @@ use esg_model::earth::{wrap_pi, wrap_two_pi, ARCMIN, ARCSEC};
 use esg_model::frames::{Dcm, Inertial, QuasiInertial, Vec3};
 use esg_model::gyro::propagate_spin_axis;
 use esg_model::triad::{TriadError, Turn, MAX_LATITUDE};
-use nalgebra::{SMatrix, SVector};
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 use serde::{Deserialize, Serialize};
 
 mod export;
@@ -207,19 +207,17 @@ impl Default for FilterTuning {
             ref_heading_sigma: None,
             gate_probability: 0.9999,
             iterate_above_sigma: 10.0 * ARCMIN,
-            // The plain update: iterating a coarse start moves ĥ1 the wrong way
-            // (docs/filter-tuning.md).
+            // The plain update: with the azimuth fed back about the vertical a coarse start is
+            // consistent, iterating it is not (docs/filter-tuning.md).
             max_iterations: 1,
-            consider_parameters_above_sigma: DEFAULT_CONSIDER_ABOVE_SIGMA,
+            // Off: not needed once the azimuth is fed back about the vertical.
+            consider_parameters_above_sigma: f64::INFINITY,
             min_triad_conditioning: DEFAULT_MIN_TRIAD_CONDITIONING,
             map_min_conditioning: DEFAULT_MAP_MIN_CONDITIONING,
             recover_after_gated: 60,
         }
     }
 }
-
-/// 3′: the Schmidt phase of a coarse correction start ends there (docs/filter-tuning.md).
-pub const DEFAULT_CONSIDER_ABOVE_SIGMA: f64 = 3.0 * ARCMIN;
 
 /// cos² 85°: the triad conditioning at the §4 latitude limit for a polar spin axis.
 pub const DEFAULT_MIN_TRIAD_CONDITIONING: f64 = 0.007_596_123_493_895_97;
@@ -860,6 +858,9 @@ impl<M: DriftModel> Estimator<M> {
         }
         let consider = self.considering;
         let int = self.int;
+        // In correction the azimuth is the poorly known direction: fed back about the vertical.
+        let up = (self.mode == Mode::Correction)
+            .then(|| epoch.inertial_from_geographic().m.column(2).into_owned());
         let result = match self.mode {
             Mode::Calibration => {
                 let Some((k_ref, ref_sigma)) = self.fresh_reference else {
@@ -872,6 +873,7 @@ impl<M: DriftModel> Estimator<M> {
                 self.iterated_update::<2>(
                     iterations,
                     consider,
+                    up,
                     &r,
                     |est| SVector::<f64, 2>::from(calibration_measurement(est, epoch, k_ref, &int)),
                     |est| calibration_jacobian(est, epoch, k_ref, &int),
@@ -884,6 +886,7 @@ impl<M: DriftModel> Estimator<M> {
                 self.iterated_update::<1>(
                     iterations,
                     consider,
+                    up,
                     &r,
                     |est| SVector::<f64, 1>::new(vertical_measurement(est, epoch)),
                     |est| vertical_jacobian(est, epoch, &int),
@@ -895,8 +898,15 @@ impl<M: DriftModel> Estimator<M> {
             Ok(x) => {
                 let mut xs = [0.0; N];
                 xs.copy_from_slice(x.as_slice());
-                self.est = self.est.corrected(&xs, &self.int);
+                let (est, rot) = corrected(&self.est, &xs, &self.int, up.as_ref());
+                self.est = est;
                 if let Ok(int) = quasi_inertial_frame(&self.est.h1) {
+                    // Δh is measured along the int axes, which move with ĥ1, and an azimuthal
+                    // correction turns about the vertical: P must follow (rebased, turned by
+                    // `rot`), or a degree-sized correction turns the azimuth variance into the
+                    // elevation the next update measures, a false azimuth fix.
+                    self.cov
+                        .rebase_spin_axis(&int_rebase(&self.int, &int, &rot));
                     self.int = int;
                 }
                 self.counters.updates += 1;
@@ -926,6 +936,7 @@ impl<M: DriftModel> Estimator<M> {
         &mut self,
         iterations: u32,
         consider: bool,
+        up: Option<Vector3<f64>>,
         r: &SMatrix<f64, D, D>,
         z: impl Fn(&Estimate) -> SVector<f64, D>,
         h: impl Fn(&Estimate) -> SMatrix<f64, D, N>,
@@ -955,7 +966,7 @@ impl<M: DriftModel> Estimator<M> {
         for i in 1..iterations {
             let mut cs = [0.0; N];
             cs.copy_from_slice(c.as_slice());
-            let est_i = self.est.corrected(&cs, &self.int);
+            let est_i = corrected(&self.est, &cs, &self.int, up.as_ref()).0;
             let hi = h(&est_i);
             let yi = z(&est_i) + hi * c;
             let (mut ki, _) = self.cov.gain(&hi, r)?;
@@ -1077,6 +1088,31 @@ impl<M: DriftModel> Estimator<M> {
         self.mode = mode;
         self.considering = mode == Mode::Correction;
         Ok(true)
+    }
+}
+
+/// T with Δh_new = T Δh_old: the old int axes 1, 3 in the new ones.
+fn int_rebase(
+    old: &Dcm<QuasiInertial, Inertial>,
+    new: &Dcm<QuasiInertial, Inertial>,
+    rot: &Matrix3<f64>,
+) -> nalgebra::Matrix2<f64> {
+    let (o, n) = (old.m, new.m);
+    let dot = |a: usize, b: usize| n.row(a).dot(&(rot * o.row(b).transpose()).transpose());
+    nalgebra::Matrix2::new(dot(0, 0), dot(0, 2), dot(2, 0), dot(2, 2))
+}
+
+/// Full-state feedback, the azimuth about `up` when given; with the rotation that carries the
+/// Δh covariance to the new ĥ1 (identity without `up`).
+fn corrected(
+    est: &Estimate,
+    x: &[f64; N],
+    int: &Dcm<QuasiInertial, Inertial>,
+    up: Option<&Vector3<f64>>,
+) -> (Estimate, Matrix3<f64>) {
+    match up {
+        Some(up) => est.corrected_about_vertical(x, int, up),
+        _ => (est.corrected(x, int), Matrix3::identity()),
     }
 }
 

@@ -56,6 +56,50 @@ impl Estimate {
         neg.iter_mut().for_each(|v| *v = -*v);
         self.moved(&neg, int)
     }
+
+    /// [`Estimate::moved`] with the azimuthal part of the ĥ1 move (along `up × ĥ1`) applied
+    /// as a rotation about the vertical `up` instead of along the great circle: equal to
+    /// first order, but a heading error is such a rotation, and z_v (which only sees
+    /// `up · ĥ1`) then carries no curvature term in it. Along the great circle a 140′
+    /// azimuthal error leaves ≈ sin φ · 140′²/2 ≈ 150″ in z_v, against √R ≈ 17″ (§5.3).
+    /// Also returns that rotation (inertial axes), which carries the Δh covariance along.
+    pub fn moved_about_vertical(
+        &self,
+        x: &[f64; N],
+        int: &Dcm<QuasiInertial, Inertial>,
+        up: &Vector3<f64>,
+    ) -> (Estimate, Matrix3<f64>) {
+        let q = int.transpose();
+        let dh = q.m.column(0) * x[H1] + q.m.column(2) * x[H3];
+        let across = up.cross(&self.h1.v);
+        let r = across.norm();
+        let mut e = self.moved(x, int);
+        if r < 1e-6 {
+            // ĥ1 on the vertical: no azimuth to rotate.
+            return (e, Matrix3::identity());
+        }
+        let east = across / r;
+        let d_az = dh.dot(&east);
+        let h = (self.h1.v + dh - east * d_az).normalize();
+        let r_h = up.cross(&h).norm().max(1e-6);
+        let (sa, ca) = (d_az / r_h).sin_cos();
+        // Rodrigues about the unit vertical.
+        let rot = Matrix3::identity() * ca + skew(up) * sa + up * up.transpose() * (1.0 - ca);
+        e.h1 = Vec3::from_vector((rot * h).normalize());
+        (e, rot)
+    }
+
+    /// Full-state feedback with [`Estimate::moved_about_vertical`].
+    pub fn corrected_about_vertical(
+        &self,
+        x: &[f64; N],
+        int: &Dcm<QuasiInertial, Inertial>,
+        up: &Vector3<f64>,
+    ) -> (Estimate, Matrix3<f64>) {
+        let mut neg = *x;
+        neg.iter_mut().for_each(|v| *v = -*v);
+        self.moved_about_vertical(&neg, int, up)
+    }
 }
 
 /// The frozen triad `C^int_i = (C^i_q)^T` at ĥ1 (§1, `int`).

@@ -13,8 +13,8 @@
 //! | `filter.switch_to_correction_at_s` | none (switch on command) | > 0, not with start_mode = "correction" |
 //! | `filter.gate_probability` | 0.9999 | in (0, 1) |
 //! | `filter.iterated_update_sigma_arcmin` | 10 | ≥ 0 |
-//! | `filter.iterated_update_max_iterations` | 1 (the plain update; more iterate Gauss–Newton, which a coarse start does not want: docs/filter-tuning.md) | ≥ 1 |
-//! | `filter.consider_parameters_above_sigma_arcmin` | 3: after a correction-mode start, updates correct ĥ1 only (Schmidt) until the spin-axis σ first falls below it (docs/filter-tuning.md); 0: off | ≥ 0 |
+//! | `filter.iterated_update_max_iterations` | 1 (the plain update; > 1 iterates Gauss–Newton, which makes a coarse start inconsistent: docs/filter-tuning.md) | ≥ 1 |
+//! | `filter.consider_parameters_above_sigma_arcmin` | 0 (off); e.g. 3: after a correction-mode start, updates correct ĥ1 only (Schmidt) until the spin-axis σ first falls below it (docs/filter-tuning.md) | ≥ 0 |
 //! | `filter.heading_degraded_above_elevation_deg` | 85 (the spin axis's elevation, ≈ 1 − G_K = cos²) | in (0, 90) |
 //! | `filter.drift_mapped_with_mean_heading_above_elevation_deg` | 80 | in (0, 90), ≤ the degraded limit |
 //! | `filter.recover_after_gated` | 60 (innovations gated in a row; 0 never) | ≥ 0 |
@@ -156,7 +156,7 @@ impl Default for FilterConfig {
             gate_probability: 0.9999,
             iterated_update_sigma_arcmin: 10.0,
             iterated_update_max_iterations: 1,
-            consider_parameters_above_sigma_arcmin: 3.0,
+            consider_parameters_above_sigma_arcmin: 0.0,
             heading_degraded_above_elevation_deg: 85.0,
             drift_mapped_with_mean_heading_above_elevation_deg: 80.0,
             recover_after_gated: 60,
