@@ -21,7 +21,7 @@ SSGC=${SSGC:-target/release/ssgc}
 scenario() { # case kind → file
   case "$1" in
     paper) echo "scenarios/paper-fig3-$2.toml" ;;
-    linear) echo "scenarios/paper-fig3-$2.toml" ;;
+    iterated) echo "scenarios/paper-fig3-$2.toml" ;;
     *) echo "scenarios/cases/$1-$2.toml" ;;
   esac
 }
@@ -31,16 +31,16 @@ one() { # case seed
   mkdir -p "$dir"
   local cal; cal=$(scenario "$c" calibration)
   local cor; cor=$(scenario "$c" correction)
-  if [ "$c" != linear ]; then
+  if [ "$c" != iterated ]; then
     "$SSGC" experiment --in-process --scenario "$cal" --out "$dir/calibration" --seed "$s" \
       > "$dir/calibration.log" 2>&1
   fi
   # The correction run starts from the calibration this seed's calibration run wrote.
-  local src="$OUT/${c/linear/paper}/seed$s/calibration/calibration.toml"
+  local src="$OUT/${c/iterated/paper}/seed$s/calibration/calibration.toml"
   local tmp="$dir/correction-scenario.toml"
   sed "s|^\[filter\]|[filter]\ncalibration_in = \"$(realpath "$src")\"|" "$cor" > "$tmp"
-  if [ "$c" = linear ]; then
-    printf '\n[service]\nconfig = "%s"\n' "$(realpath scenarios/cases/linear-update.service.toml)" >> "$tmp"
+  if [ "$c" = iterated ]; then
+    printf '\n[service]\nconfig = "%s"\n' "$(realpath scenarios/cases/iterated-update.service.toml)" >> "$tmp"
   fi
   "$SSGC" experiment --in-process --scenario "$tmp" --out "$dir/correction" --seed "$s" \
     > "$dir/correction.log" 2>&1
