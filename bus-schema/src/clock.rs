@@ -22,6 +22,25 @@ pub fn monotonic_ns() -> u64 {
     ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
 }
 
+/// One absolute `clock_nanosleep` on CLOCK_MONOTONIC to `wake_ns`; returns at once if it has
+/// passed, or early on a signal (EINTR): callers that must not wake early loop on
+/// [`monotonic_ns`].
+pub fn sleep_until_monotonic_ns(wake_ns: u64) {
+    let ts = libc::timespec {
+        tv_sec: (wake_ns / 1_000_000_000) as libc::time_t,
+        tv_nsec: (wake_ns % 1_000_000_000) as libc::c_long,
+    };
+    // SAFETY: a valid, normalized timespec; the remainder may be null with TIMER_ABSTIME.
+    unsafe {
+        libc::clock_nanosleep(
+            libc::CLOCK_MONOTONIC,
+            libc::TIMER_ABSTIME,
+            &ts,
+            core::ptr::null_mut(),
+        );
+    }
+}
+
 /// Wall-clock UTC in ns since the Unix epoch (0 if the clock is before 1970).
 pub fn utc_now_ns() -> u64 {
     std::time::SystemTime::now()

@@ -11,7 +11,7 @@
 //! | [`qos`] | service and event names (*contract*), QoS, the `Topic` trait |
 //! | [`ports`] | nodes, services and ports opened with that QoS; `init_logging` |
 //! | [`lockstep`] | `send_lossless`: no sample lost at `--speed max` |
-//! | [`clock`] | `monotonic_ns`, `utc_now_ns` |
+//! | [`clock`] | `monotonic_ns`, `sleep_until_monotonic_ns`, `utc_now_ns` |
 //!
 //! A publish-subscribe round trip within one process:
 //!
@@ -50,7 +50,7 @@ pub mod qos;
 pub mod sequence;
 pub mod validate;
 
-pub use clock::{monotonic_ns, utc_now_ns};
+pub use clock::{monotonic_ns, sleep_until_monotonic_ns, utc_now_ns};
 pub use control::{
     ControlCommand, ControlError, ControlReason, ControlRequest, ControlResponse,
     CONTROL_MESSAGE_LEN,

@@ -20,7 +20,6 @@ use bus_schema::monotonic_ns;
 /// the 2-vCPU VM of the measurements). At most a tenth of the period is spun, so that a fast
 /// `--speed N` does not turn into a busy loop.
 const SPIN_NS: u64 = 200_000;
-const NS_PER_S: u64 = 1_000_000_000;
 
 /// The schedule of a paced run.
 #[derive(Debug, Clone, Copy)]
@@ -62,21 +61,8 @@ impl Pacer {
             if stop.load(Ordering::Relaxed) {
                 return;
             }
-            let ts = libc::timespec {
-                tv_sec: (wake_ns / NS_PER_S) as libc::time_t,
-                tv_nsec: (wake_ns % NS_PER_S) as libc::c_long,
-            };
-            // SAFETY: `ts` is a valid timespec and the remainder pointer may be null with
-            // TIMER_ABSTIME. The result is ignored: EINTR loops back to the stop check, and
-            // CLOCK_MONOTONIC with a normalized timespec cannot give EINVAL.
-            unsafe {
-                libc::clock_nanosleep(
-                    libc::CLOCK_MONOTONIC,
-                    libc::TIMER_ABSTIME,
-                    &ts,
-                    core::ptr::null_mut(),
-                );
-            }
+            // EINTR loops back to the stop check.
+            bus_schema::sleep_until_monotonic_ns(wake_ns);
         }
         while monotonic_ns() < deadline_ns {
             if stop.load(Ordering::Relaxed) {
@@ -131,6 +117,7 @@ impl Lateness {
 
 #[cfg(test)]
 mod tests {
+    const NS_PER_S: u64 = 1_000_000_000;
     use super::*;
 
     #[test]

@@ -76,7 +76,7 @@ pub fn run(bus: &Bus, processor: &mut Processor) -> Result<Stop, LoopError> {
                 while taken == 0 && now < wake_at {
                     let whole_ms = (wake_at - now) / MS * MS;
                     if whole_ms == 0 {
-                        sleep_until(wake_at);
+                        bus_schema::sleep_until_monotonic_ns(wake_at);
                         now = monotonic_ns();
                         oversleep.record(now.saturating_sub(wake_at));
                         break;
@@ -143,25 +143,6 @@ fn tighten_timer_slack() {
         tracing::debug!(
             "hybrid wait: timer slack unchanged: {}",
             std::io::Error::last_os_error()
-        );
-    }
-}
-
-/// Sleeps until `wake_ns` (CLOCK_MONOTONIC, absolute) unless it has passed; for the last
-/// fraction of a millisecond before the poll window, where an early sample waits at most that.
-fn sleep_until(wake_ns: u64) {
-    let ts = libc::timespec {
-        tv_sec: (wake_ns / 1_000_000_000) as libc::time_t,
-        tv_nsec: (wake_ns % 1_000_000_000) as libc::c_long,
-    };
-    // SAFETY: a valid timespec; the remainder may be null with TIMER_ABSTIME. An EINTR ends
-    // the sleep early, which only starts the poll early.
-    unsafe {
-        libc::clock_nanosleep(
-            libc::CLOCK_MONOTONIC,
-            libc::TIMER_ABSTIME,
-            &ts,
-            core::ptr::null_mut(),
         );
     }
 }
