@@ -22,6 +22,20 @@ pub enum Command {
     Latency(LatencyArgs),
     /// Simulated hours per wall second: lockstep over the bus and in-process.
     Throughput(ThroughputArgs),
+    /// The machine's own noise: how long a spinning thread on each CPU loses the CPU, how
+    /// late a 100 Hz `clock_nanosleep` wakes up (what bounds every latency tail here), and the
+    /// core's working step back to back against after a 100 Hz sleep.
+    Stalls {
+        /// How long each probe runs (the step probes: that many 100 Hz steps).
+        #[arg(long, default_value_t = 10.0)]
+        seconds: f64,
+        /// The scenario of the cold-step probe.
+        #[arg(long, default_value = "scenarios/paper-fig3-calibration.toml")]
+        scenario: PathBuf,
+        /// Write the figures as JSON.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
     /// The end-to-end latency of a running pipeline, seen by an event-driven client of
     /// ssgc/attitude (used by run-load.sh).
     Listen {
@@ -81,6 +95,22 @@ pub struct LatencyArgs {
     /// Longest wait for a quiet machine before each pipeline of a round, s (0: do not wait).
     #[arg(long, default_value_t = 0)]
     pub quiet_wait_s: u64,
+    /// How the bench's publisher keeps a periodic pattern's deadlines: `spin` between them (a
+    /// sensor with a hardware clock), or `sleep` until shortly before each (the VM's wake-up
+    /// jitter then makes the samples late; see `ssgc-bench stalls`).
+    #[arg(long, value_enum, default_value = "spin")]
+    pub producer: Producer,
+}
+
+/// How the bench's publisher waits between the deadlines of a periodic pattern.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Producer {
+    /// Spin (poll the replies) all the time: every sample on its deadline unless the machine
+    /// takes the CPU away.
+    Spin,
+    /// `clock_nanosleep` to [`crate::driver::SPIN_NS`] before each deadline, then spin.
+    Sleep,
 }
 
 #[derive(Debug, Args)]

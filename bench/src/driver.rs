@@ -2,9 +2,10 @@
 //! busy-polls for the replies and records `receive time − publish_mono_ns` of every measured
 //! sample in an HDR histogram (ns, 3 significant digits).
 //!
-//! Periodic patterns publish on absolute deadlines `start + k · period`: the bench sleeps
-//! (clock_nanosleep) while no reply is outstanding and spins the last [`SPIN_NS`] before a
-//! deadline. `max` publishes the next sample as soon as the previous one is answered (closed
+//! Periodic patterns publish on absolute deadlines `start + k · period`. With
+//! [`Producer::Spin`] the bench spins between them (a sensor's hardware clock); with
+//! [`Producer::Sleep`] it sleeps (clock_nanosleep) while no reply is outstanding and spins the
+//! last [`SPIN_NS`] before a deadline, so a wake-up later than that publishes late. `max` publishes the next sample as soon as the previous one is answered (closed
 //! loop, one sample in flight). A sample without its reply within [`REPLY_TIMEOUT_NS`] of the
 //! end (or skipped by a later reply) is lost. Replies that answer no new sample (an
 //! `ESG_STALE` attitude holding an older one) are ignored.
@@ -12,7 +13,7 @@
 use bus_schema::monotonic_ns;
 use hdrhistogram::Histogram;
 
-use crate::cli::Pattern;
+use crate::cli::{Pattern, Producer};
 use crate::cpu::CpuWindow;
 use crate::error::BenchError;
 use crate::pace::sleep_until;
@@ -96,6 +97,7 @@ pub fn drive(
     steps: &[Step],
     warmup: u64,
     pattern: Pattern,
+    producer: Producer,
 ) -> Result<Outcome, BenchError> {
     let histogram = Histogram::new_with_bounds(1, 60_000_000_000, 3)
         .map_err(|e| BenchError::Bus(format!("histogram: {e}")))?;
@@ -112,7 +114,10 @@ pub fn drive(
         match pattern.period_ns() {
             Some(period) => {
                 let due = start + k as u64 * period;
-                let spin = SPIN_NS.min(period / 5);
+                let spin = match producer {
+                    Producer::Spin => period,
+                    Producer::Sleep => SPIN_NS.min(period / 5),
+                };
                 loop {
                     tally.poll(transport)?;
                     let now = monotonic_ns();

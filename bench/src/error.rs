@@ -36,6 +36,9 @@ pub enum BenchError {
     /// A port failed while measuring.
     #[error("{0}")]
     Bus(String),
+    /// An argument out of its range.
+    #[error("{0}")]
+    Usage(String),
     /// A figure could not be encoded.
     #[error("cannot encode the JSON report: {0}")]
     Json(#[from] serde_json::Error),

@@ -11,7 +11,7 @@ use bus_schema::monotonic_ns;
 use bus_schema::ports::PREFIX_ENV;
 use sensors_sim::scenario::Scenario;
 
-use crate::cli::{LatencyArgs, Pattern, Strategy};
+use crate::cli::{LatencyArgs, Pattern, Producer, Strategy};
 use crate::driver::{drive, Outcome};
 use crate::error::BenchError;
 use crate::iox2_pair::Iox2Pair;
@@ -56,6 +56,7 @@ struct Context<'a> {
     service_bin: &'a Path,
     scenario: &'a Scenario,
     warmup: u64,
+    producer: Producer,
 }
 
 /// The accumulated result of one pipeline over the rounds.
@@ -103,19 +104,19 @@ fn once(
     match pipeline {
         Pipeline::Floor | Pipeline::Iox2Event => {
             let mut pair = Iox2Pair::start(ctx.exe, pipeline == Pipeline::Floor, dir)?;
-            let o = drive(&mut pair, steps, warmup, pattern)?;
+            let o = drive(&mut pair, steps, warmup, pattern, ctx.producer)?;
             pair.stop();
             Ok(plain(o))
         }
         Pipeline::Uds => {
             let mut pair = UdsPair::start(ctx.exe, dir)?;
-            let o = drive(&mut pair, steps, warmup, pattern)?;
+            let o = drive(&mut pair, steps, warmup, pattern, ctx.producer)?;
             pair.stop();
             Ok(plain(o))
         }
         Pipeline::Ours(strategy) => {
             let mut ours = Ours::start(ctx.service_bin, ctx.scenario, pattern, strategy, dir)?;
-            let o = drive(&mut ours, steps, warmup, pattern)?;
+            let o = drive(&mut ours, steps, warmup, pattern, ctx.producer)?;
             let status = ours.status_after(monotonic_ns(), Duration::from_millis(2_500));
             if !ours.stop() {
                 tracing::warn!("{}: the service had to be killed", pipeline.label());
@@ -153,6 +154,7 @@ pub fn run(args: &LatencyArgs) -> Result<(), BenchError> {
         service_bin: &service_bin,
         scenario: &scenario,
         warmup: args.warmup,
+        producer: args.producer,
     };
     let mut pipelines = Vec::new();
     if args.baselines {
@@ -234,10 +236,11 @@ pub fn run(args: &LatencyArgs) -> Result<(), BenchError> {
     }
     let ratios = report::ratios(&rows);
     println!(
-        "ssgc-bench latency: {} · {} CPUs · {} · esg publish → reply receive, µs (HDR), {rounds} rounds{}",
+        "ssgc-bench latency: {} · {} CPUs · {} · esg publish → reply receive, µs (HDR), {rounds} rounds, producer {:?}{}",
         machine.date_utc,
         machine.nproc,
         machine.cpu_model,
+        args.producer,
         if args.pin { ", bench on CPU 0, peers on CPU 1" } else { "" }
     );
     println!("{}", report::table(&rows));
@@ -255,6 +258,7 @@ pub fn run(args: &LatencyArgs) -> Result<(), BenchError> {
             "samples_per_pattern": args.samples,
             "rounds": rounds,
             "pinned": args.pin,
+            "producer": args.producer,
             "warmup_per_round": args.warmup,
             "scenario": args.scenario,
             "rows": rows,

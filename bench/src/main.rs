@@ -16,10 +16,12 @@
 //! | [`report`] | tables, ratios against the targets, machine facts |
 //! | [`listen`] | `listen`: latency seen by an event-driven client of a running pipeline |
 //! | [`throughput`] | `throughput`: lockstep over the bus and in-process |
+//! | [`stalls`] | `stalls`: the machine's own CPU stalls and timer lateness |
 //!
 //! ```text
 //! ssgc-bench latency [--samples 20000] [--patterns 100,1000,max] [--json FILE]
 //! ssgc-bench throughput [--scenario scenarios/paper-fig3-calibration.toml] [--json FILE]
+//! ssgc-bench stalls [--seconds 10] [--json FILE]
 //! ```
 
 mod cli;
@@ -36,6 +38,7 @@ mod quiet;
 mod report;
 mod samples;
 mod service_inputs;
+mod stalls;
 mod throughput;
 mod transport;
 mod uds_pair;
@@ -87,6 +90,11 @@ fn main() -> ExitCode {
     let result = match &cli.command {
         Command::Latency(args) => latency::run(args),
         Command::Throughput(args) => throughput::run(args),
+        Command::Stalls {
+            seconds,
+            scenario,
+            json,
+        } => stalls::run(*seconds, scenario, json.as_deref()),
         Command::Listen { seconds, json } => listen::run(*seconds, json.as_deref()),
         Command::RelayIox2 { busy } => iox2_pair::relay(*busy),
         Command::RelayUds { socket } => uds_pair::relay(socket),

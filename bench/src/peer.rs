@@ -23,7 +23,7 @@ pub fn pin(own: usize, peer: usize) -> Result<(), BenchError> {
 }
 
 /// `sched_setaffinity(0, {cpu})`: the calling process (or the child after fork).
-fn set_affinity(cpu: usize) -> std::io::Result<()> {
+pub fn set_affinity(cpu: usize) -> std::io::Result<()> {
     // SAFETY: a zeroed cpu_set_t is a valid empty set; CPU_SET and sched_setaffinity get a
     // pointer to it and its size.
     unsafe {

@@ -1,7 +1,8 @@
 //! The working cycle allocates nothing of its own in steady state: a counting global allocator
 //! (of this unit-test binary only) counts the allocations of the measuring thread around
-//! `Processor::cycle` while the simulator's samples travel over a real iceoryx2 bus of its
-//! own (ESG at every step, aiding and an estimate-CSV row every 100, the status every 50).
+//! `Processor::cycle` (and the hybrid wait's `Processor::warm_up`) while the simulator's
+//! samples travel over a real iceoryx2 bus of its own (ESG at every step, aiding and an
+//! estimate-CSV row every 100, the status every 50).
 //!
 //! iceoryx2 0.10 itself allocates: one `Arc` per loaned sample (`ChunkMutSharedState`, so one
 //! per attitude and status sent; measured here on a spare publisher and accounted for) and a
@@ -153,7 +154,20 @@ fn the_working_cycle_allocates_nothing() {
             status: k.is_multiple_of(50),
             ..Wake::default()
         };
-        let (result, n) = allocations(|| processor.cycle(&bus, wake));
+        // The hybrid wait's warm-up before every other sample allocates nothing and leaves
+        // the core it warms for as it was.
+        if k % 200 == 1 {
+            let before = format!("{:?}", processor.est);
+            processor.warm_up();
+            assert_eq!(before, format!("{:?}", processor.est), "step {k}");
+        }
+        let warm = k % 2 == 1;
+        let (result, n) = allocations(|| {
+            if warm {
+                processor.warm_up();
+            }
+            processor.cycle(&bus, wake)
+        });
         taken += result.expect("cycle");
         if k >= steps / 2 {
             counted += 1;

@@ -25,6 +25,7 @@ use iceoryx2::port::update_connections::UpdateConnections;
 use crate::core::estimator::{
     Estimator, Mode, ModeChange, Prior, StartMode, StepError, StepOutput,
 };
+use crate::core::inputs::EsgInput;
 use crate::files::ServiceConfig;
 use crate::shell::aiding_queue::AidingQueue;
 use crate::shell::attitude::{self, Held};
@@ -84,6 +85,10 @@ pub struct Processor {
     csv: Option<EstimateCsv>,
     csv_error: Option<EstimateCsvError>,
     start_mono_ns: u64,
+    /// A scratch copy of the core for [`Processor::warm_up`] (boxed once at start-up).
+    warm: Box<Estimator<HarmonicDriftModel>>,
+    /// The core's input of the last step taken, the model of the next one.
+    last_input: Option<EsgInput>,
 }
 
 impl Processor {
@@ -96,6 +101,7 @@ impl Processor {
         csv: Option<EstimateCsv>,
     ) -> Self {
         let est = new_estimator(&config, prior, start_mode);
+        let warm = Box::new(est.clone());
         Self {
             modes: ModeTracker::new(config.filter.switch_to_correction_at_s),
             esg_outage: Staleness::new("ESG", config.esg_deadline_ns()),
@@ -126,7 +132,24 @@ impl Processor {
             csv,
             csv_error: None,
             start_mono_ns: monotonic_ns(),
+            warm,
+            last_input: None,
         }
+    }
+
+    /// Runs the next working step on a scratch copy of the core, with the last sample one
+    /// period later, and throws the result away: for a wait that knows when the sample is
+    /// due (hybrid) and has time before it. On a VM a CPU that slept 10 ms comes back with
+    /// the core's code and data out of its caches and the step takes 15–25 µs instead of
+    /// 1–2 µs (`ssgc-bench stalls`); warmed, the real step runs hot. The core itself is not
+    /// touched. Allocates nothing.
+    pub fn warm_up(&mut self) {
+        let Some(mut input) = self.last_input else {
+            return;
+        };
+        input.t_ns = input.t_ns.saturating_add(self.config.working_period_ns());
+        (*self.warm).clone_from(&self.est);
+        let _ = core::hint::black_box(self.warm.step(core::hint::black_box(&input)));
     }
 
     /// The config.
@@ -371,6 +394,7 @@ impl Processor {
             self.aiding_in_core = true;
         }
         let input = esg_input(s);
+        self.last_input = Some(input);
         let start = monotonic_ns();
         let result = if across_jump {
             self.est.step_across_time_jump(&input)

@@ -16,6 +16,9 @@
 //! wakes a sleeper 50–300 µs late, bare metal tens of µs. The poll per sample lasts about the
 //! lead, so at 100 Hz the strategy costs roughly lead / period of a core (2–5 %).
 //!
+//! Before polling, the loop runs a throw-away step on a copy of the core
+//! ([`Processor::warm_up`]): the real step then finds its code and data in the caches.
+//!
 //! Latency close to the busy strategy's at a few per cent of a core while the producer keeps
 //! its rate; otherwise it behaves as the event strategy, and while the poll keeps missing the
 //! samples (a machine whose CPUs are taken preempts it) it waits as the event strategy does,
@@ -100,8 +103,10 @@ pub fn run(bus: &Bus, processor: &mut Processor) -> Result<Stop, LoopError> {
                     backlog = taken > 1;
                     continue;
                 }
-                // Poll the window around the predicted time; a sample later than the window
-                // is the WaitSet's business.
+                // Warm the caches with a throw-away step (a CPU that slept comes back cold),
+                // then poll the window around the predicted time; a sample later than the
+                // window is the WaitSet's business.
+                processor.warm_up();
                 while polled == 0 && monotonic_ns() < due + lead {
                     polled = processor.poll_inputs(bus)?;
                     core::hint::spin_loop();
@@ -155,20 +160,27 @@ fn observe(processor: &Processor, phase: &mut Phase) {
 }
 
 /// Whether the poll pays: of the last 16 samples the loop tried to poll for, how many the
-/// poll took. While fewer than half, the loop waits as the event strategy does (no sleep to a
-/// lead, no poll: on a machine whose CPUs are taken the poll is preempted and misses the
+/// poll took. While fewer than a quarter, the loop waits as the event strategy does (no sleep
+/// to a lead, no poll: on a machine whose CPUs are taken the poll is preempted and misses the
 /// sample anyway), and tries the poll again on every [`LockIn::PROBE_EVERY`]-th sample; one
 /// sample taken by such a probe locks in again.
+///
+/// A quarter, not a half: on an idle VM the poll takes 90 % of the samples but misses them in
+/// bursts (the hypervisor takes a CPU for 1–100 ms, `ssgc-bench stalls`), and at a half such a
+/// burst dropped the loop out of the poll for most of the run. Under load the poll takes a
+/// few per cent, well below either threshold.
 ///
 /// ```
 /// use ssgc_service::shell::wait_hybrid::LockIn;
 ///
 /// let mut lock = LockIn::default();
 /// assert!(lock.wants_poll());
-/// for _ in 0..9 {
+/// for _ in 0..12 {
 ///     lock.record(false); // the sample came after the poll window
 /// }
-/// assert!(!lock.wants_poll()); // 7 of the last 16: wait for the event
+/// assert!(lock.wants_poll()); // 4 of the last 16: still polling
+/// lock.record(false);
+/// assert!(!lock.wants_poll()); // 3 of the last 16: wait for the event
 /// for _ in 0..LockIn::PROBE_EVERY {
 ///     lock.skip();
 /// }
@@ -196,10 +208,10 @@ impl Default for LockIn {
 
 impl LockIn {
     /// Samples between two probes while not locked in.
-    pub const PROBE_EVERY: u32 = 16;
+    pub const PROBE_EVERY: u32 = 8;
 
     fn locked(&self) -> bool {
-        self.hits.count_ones() >= 8
+        self.hits.count_ones() >= 4
     }
 
     /// Whether to sleep to the lead and poll for the next sample.
@@ -223,7 +235,11 @@ impl LockIn {
     }
 }
 
-/// How late a sleep ends: the largest recent oversleep, forgotten by an eighth per sleep.
+/// How late a sleep ends: the largest recent oversleep, forgotten by a quarter per sleep, at
+/// most 0.3 ms. The lead is paid in spinning at every sample, so it follows the usual
+/// lateness, not the VM's worst: a wake-up later than the lead finds the sample waiting and
+/// costs only the excess (on this VM a 100 Hz sleep wakes p50 150 µs, p90 0.3–4 ms late;
+/// with an eighth and 0.5 ms the hybrid spent 6 % of a core, with these 4.7 %).
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Oversleep {
     estimate_ns: u64,
@@ -231,11 +247,11 @@ pub struct Oversleep {
 
 impl Oversleep {
     /// Upper bound of a credible oversleep (beyond it the thread was preempted), ns.
-    const CAP_NS: u64 = 500_000;
+    const CAP_NS: u64 = 300_000;
 
     /// A sleep ended `late_ns` after its target.
     pub fn record(&mut self, late_ns: u64) {
-        let decayed = self.estimate_ns - self.estimate_ns / 8;
+        let decayed = self.estimate_ns - self.estimate_ns / 4;
         self.estimate_ns = decayed.max(late_ns.min(Self::CAP_NS));
     }
 
@@ -323,7 +339,7 @@ mod tests {
         let mut o = Oversleep::default();
         o.record(160_000);
         o.record(100_000);
-        assert_eq!(o.estimate(), 140_000);
+        assert_eq!(o.estimate(), 120_000);
         o.record(50_000_000); // a preemption, not an oversleep
         assert_eq!(o.estimate(), Oversleep::CAP_NS);
     }
