@@ -175,7 +175,9 @@ pub enum WaitStrategy {
     /// Sleep on iceoryx2 events: no CPU when idle.
     #[default]
     Event,
-    /// Spin briefly before sleeping: lower latency for some CPU.
+    /// Sleep until shortly before the next sample is due (the working rate is known), warm
+    /// the core's caches, poll a bounded window, else wait for the event: near the busy
+    /// strategy's latency for a few per cent of a core at 100 Hz (BENCHMARKS.md).
     Hybrid,
     /// Poll continuously: lowest latency, one core busy.
     Busy,

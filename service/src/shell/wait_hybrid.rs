@@ -40,8 +40,9 @@ use crate::shell::run::{LoopError, Stop};
 use crate::shell::wait_event::with_waiter;
 
 /// Wake up this long (plus the oversleep estimate) before the next sample is due, and poll
-/// until this long after, ns.
-pub const LEAD_NS: u64 = 150_000;
+/// until this long after, ns. Every 50 µs of it costs 0.5 % of a core at 100 Hz; at 150 µs
+/// the strategy spent 5.4 %, at 100 µs 4.3 %, with the same share taken by polling.
+pub const LEAD_NS: u64 = 100_000;
 
 /// A millisecond, ns: the resolution of the WaitSet's timeout.
 const MS: u64 = 1_000_000;
