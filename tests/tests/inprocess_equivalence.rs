@@ -49,7 +49,7 @@ fn in_process_and_bus_experiments_write_identical_files() {
     std::fs::create_dir_all(&base).unwrap();
     let with_hybrid = base.join("client-short-hybrid.toml");
     let text = std::fs::read_to_string(&scenario).unwrap();
-    assert!(!text.contains("[service]"));
+    assert!(!text.lines().any(|l| l.trim() == "[service]"));
     std::fs::write(
         &with_hybrid,
         format!("{text}\n[service]\nwait_strategy = \"hybrid\"\n"),
