@@ -5,8 +5,9 @@
 //! Periodic patterns publish on absolute deadlines `start + k · period`. With
 //! [`Producer::Spin`] the bench spins between them (a sensor's hardware clock); with
 //! [`Producer::Sleep`] it sleeps (clock_nanosleep) while no reply is outstanding and spins the
-//! last [`SPIN_NS`] before a deadline, so a wake-up later than that publishes late. `max` publishes the next sample as soon as the previous one is answered (closed
-//! loop, one sample in flight). A sample without its reply within [`REPLY_TIMEOUT_NS`] of the
+//! last [`SPIN_NS`] before a deadline, so a wake-up later than that publishes late. `max`
+//! publishes the next sample as soon as the previous one is answered (closed loop, one sample
+//! in flight). A sample without its reply within [`REPLY_TIMEOUT_NS`] of the
 //! end (or skipped by a later reply) is lost. Replies that answer no new sample (an
 //! `ESG_STALE` attitude holding an older one) are ignored.
 

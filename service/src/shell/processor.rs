@@ -140,9 +140,10 @@ impl Processor {
     /// Runs the next working step on a scratch copy of the core, with the last sample one
     /// period later, and throws the result away: for a wait that knows when the sample is
     /// due (hybrid) and has time before it. On a VM a CPU that slept 10 ms comes back with
-    /// the core's code and data out of its caches and the step takes 15–25 µs instead of
+    /// the core's code and data out of its caches and the step takes ≈ 30 µs instead of
     /// 1–2 µs (`ssgc-bench stalls`); warmed, the real step runs hot. The core itself is not
-    /// touched. Allocates nothing.
+    /// touched. Allocates nothing. A measurement update due at the next step runs here too
+    /// (once a second), so a sample arriving meanwhile waits for it.
     pub fn warm_up(&mut self) {
         let Some(mut input) = self.last_input else {
             return;
