@@ -26,7 +26,8 @@ pub enum Command {
     /// late a 100 Hz `clock_nanosleep` wakes up (what bounds every latency tail here), and the
     /// core's working step back to back against after a 100 Hz sleep.
     Stalls {
-        /// How long each probe runs (the step probes: that many 100 Hz steps).
+        /// How long each probe runs, ≤ 3600 (the step probes: that many 100 Hz steps, at most
+        /// 60 000).
         #[arg(long, default_value_t = 10.0)]
         seconds: f64,
         /// The scenario of the cold-step probe.

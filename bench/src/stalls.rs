@@ -130,6 +130,11 @@ pub struct StepTimes {
 
 /// Steps run before timing: the filter past INIT and its first updates.
 const SETTLE_STEPS: usize = 2_000;
+/// At most this many timed steps per step probe (10 min at 100 Hz): the steps are generated
+/// beforehand, so that the simulator's work stays out of the timing, and held in memory.
+const MAX_PROBE_STEPS: usize = 60_000;
+/// The longest `--seconds` taken, s.
+const MAX_SECONDS: f64 = 3_600.0;
 
 /// How the step probe runs its steps.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -176,11 +181,13 @@ fn step_times(scenario: &Scenario, n: usize, pace: Pace) -> Result<StepTimes, Be
 
 /// Runs the probes; prints them and writes `json`.
 pub fn run(seconds: f64, scenario: &Path, json: Option<&Path>) -> Result<(), BenchError> {
-    if !(seconds.is_finite() && seconds > 0.0) {
+    if !(seconds.is_finite() && seconds > 0.0 && seconds <= MAX_SECONDS) {
         return Err(BenchError::Usage(format!(
-            "--seconds must be a positive number of seconds, not {seconds}"
+            "--seconds must be a number of seconds in (0, {MAX_SECONDS}], not {seconds}"
         )));
     }
+    // Before the probes run: a bad scenario is an error at once.
+    let scenario = Scenario::load(scenario)?;
     let machine = Machine::here();
     let cpus = machine.nproc.max(1);
     let handles: Vec<_> = (0..cpus)
@@ -194,8 +201,7 @@ pub fn run(seconds: f64, scenario: &Path, json: Option<&Path>) -> Result<(), Ben
         })
         .collect::<Result<_, _>>()?;
     let lateness = timer(seconds)?;
-    let scenario = Scenario::load(scenario)?;
-    let n = ((seconds * 1e9) as u64 / TIMER_PERIOD_NS).max(1) as usize;
+    let n = (((seconds * 1e9) as u64 / TIMER_PERIOD_NS).max(1) as usize).min(MAX_PROBE_STEPS);
     let hot = step_times(&scenario, n, Pace::BackToBack)?;
     let cold = step_times(&scenario, n, Pace::AfterSleep)?;
     let warmed = step_times(&scenario, n, Pace::AfterSleepWarmed)?;

@@ -52,9 +52,7 @@ impl Estimate {
 
     /// Full-state feedback (§5.4): the estimate minus the estimated error.
     pub fn corrected(&self, x: &[f64; N], int: &Dcm<QuasiInertial, Inertial>) -> Estimate {
-        let mut neg = *x;
-        neg.iter_mut().for_each(|v| *v = -*v);
-        self.moved(&neg, int)
+        self.moved(&x.map(|v| -v), int)
     }
 
     /// [`Estimate::moved`] with the azimuthal part of the ĥ1 move (along `up × ĥ1`) applied
@@ -96,9 +94,7 @@ impl Estimate {
         int: &Dcm<QuasiInertial, Inertial>,
         up: &Vector3<f64>,
     ) -> (Estimate, Matrix3<f64>) {
-        let mut neg = *x;
-        neg.iter_mut().for_each(|v| *v = -*v);
-        self.moved_about_vertical(&neg, int, up)
+        self.moved_about_vertical(&x.map(|v| -v), int, up)
     }
 }
 
