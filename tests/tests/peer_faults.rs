@@ -113,11 +113,6 @@ fn a_restarted_simulator_is_flagged_coasted_and_recovered_without_restarting_the
     let a = &recorded.attitudes;
     for (i, &kill_ns) in killed.iter().enumerate() {
         let restart_ns = spawned[i + 1];
-        let before = a
-            .iter()
-            .rev()
-            .find(|x| x.publish_mono_ns < kill_ns && x.has(AttitudeSolution::VALID))
-            .expect("a VALID attitude before the kill");
         let coasting: Vec<&AttitudeSolution> = a
             .iter()
             .filter(|x| {
@@ -127,6 +122,16 @@ fn a_restarted_simulator_is_flagged_coasted_and_recovered_without_restarting_the
             })
             .collect();
         let first_stale = coasting.first().expect("ESG_STALE after the kill");
+        // The solution the service holds: its last VALID one before coasting. A sample the
+        // simulator published just before the kill may be answered after `kill_ns`.
+        let before = a
+            .iter()
+            .rev()
+            .find(|x| {
+                x.publish_mono_ns < first_stale.publish_mono_ns && x.has(AttitudeSolution::VALID)
+            })
+            .expect("a VALID attitude before the coasting");
+        assert!(before.source_publish_mono_ns < kill_ns);
         let stale_after_kill = first_stale.publish_mono_ns - kill_ns;
         let stale_after_sample = first_stale.publish_mono_ns - first_stale.source_publish_mono_ns;
         assert!(
