@@ -16,7 +16,7 @@ use sensors_sim::sensors::{AidingReading, EsgReading};
 use sensors_sim::simulator::Simulator;
 use sensors_sim::truth::TruthEpoch;
 use sensors_sim::truth_file::{TruthFile, TruthFileError};
-use ssgc_service::core::estimator::{Estimator, StepError, StepOutput};
+use ssgc_service::core::estimator::{Estimator, SigmaDeferred, StepError, StepOutput};
 use ssgc_service::files::{Calibration, CalibrationError, ServiceConfig};
 use ssgc_service::shell::convert::{aiding_input, esg_input};
 use ssgc_service::shell::estimate_csv::{EstimateCsv, EstimateCsvError, EstimateRow};
@@ -87,10 +87,19 @@ pub struct StepView<'a> {
     pub truth: Option<&'a TruthEpoch>,
     /// The core after the step.
     pub estimator: &'a Estimator,
-    /// What the step returned.
-    pub result: &'a Result<StepOutput, StepError>,
+    /// What the step returned, without the heading σ (see [`StepView::output`]).
+    pub result: &'a Result<StepOutput<SigmaDeferred>, StepError>,
     /// An aiding message came with this step (a measurement instant, a truth row).
     pub aiding: bool,
+}
+
+impl StepView<'_> {
+    /// The step's output with its heading σ, computed now (a quadratic form in P: the drive
+    /// leaves it to the steps that are looked at); `None` if the step failed.
+    pub fn output(&self) -> Option<StepOutput> {
+        let out = self.result.as_ref().ok()?;
+        Some(out.with_sigma(self.estimator.heading_sigma()?))
+    }
 }
 
 /// The end of a [`drive`].
@@ -180,7 +189,7 @@ impl Consumer {
         let first = *self.first_t_ns.get_or_insert(sample.t_ns);
         let elapsed_ns = sample.t_ns.saturating_sub(first);
         self.modes.timed_switch(est, elapsed_ns);
-        let result = est.step(&esg_input(sample));
+        let result = est.step_deferred(&esg_input(sample));
         self.processed += 1;
         self.last_t_ns = sample.t_ns;
         let t_s = elapsed_ns as f64 * 1e-9;
@@ -287,7 +296,7 @@ pub fn run(
         }
         if !matches!(v.result, Err(StepError::TimeNotIncreasing { .. })) {
             let snapshot = v.estimator.snapshot();
-            let out = v.result.as_ref().ok();
+            let out = v.output();
             estimate.write(&EstimateRow {
                 t_s: v.t_s,
                 t_ns: v.t_ns,

@@ -137,3 +137,36 @@ fn mode_switch_keeps_every_state_and_never_coincides_with_a_reset() {
     assert_eq!(out.mode, Mode::Calibration);
     assert!(out.mode_change.is_some());
 }
+
+#[test]
+fn deferred_heading_sigma_is_the_steps_bit_for_bit_and_leaves_the_core_the_same() {
+    let mut sc = common::load("paper-fig3-calibration.toml");
+    sc.time.duration_h = 1.0;
+    sc.filter.switch_to_correction_at_h = None;
+    let mut full = common::estimator(&sc);
+    let mut lean = common::estimator(&sc);
+    assert_eq!(lean.heading_sigma(), None);
+    let switch_at = sc.working_steps() / 2;
+    let mut compared = 0;
+    for (i, step) in common::simulator(&sc).enumerate() {
+        if i as u64 == switch_at {
+            full.set_mode(Mode::Correction).unwrap();
+            lean.set_mode(Mode::Correction).unwrap();
+        }
+        let a = common::feed(&mut full, &step).unwrap();
+        common::give_aiding(&mut lean, &step);
+        let b = lean.step_deferred(&common::esg_input(&step)).unwrap();
+        assert_eq!(a.heading.to_bits(), b.heading.to_bits(), "step {i}");
+        // Asked at some steps only, as the in-process drive does.
+        if i % 7 == 0 || step.is_measurement() {
+            let sigma = lean.heading_sigma().unwrap();
+            assert_eq!(a.heading_sigma.to_bits(), sigma.to_bits(), "step {i}");
+            assert_eq!(a, b.with_sigma(sigma), "step {i}");
+            compared += 1;
+        }
+    }
+    assert!(compared > 50_000 && full.mode() == Mode::Correction);
+    // Debug text: the innovations hold NaN (a 1-D update), which `==` never matches.
+    let (a, b) = (full.export_state(), lean.export_state());
+    assert!(format!("{a:?}") == format!("{b:?}"), "the cores differ");
+}

@@ -172,7 +172,7 @@ impl Probe {
         if !v.aiding || est.mode() == Mode::Init {
             return;
         }
-        let (Ok(out), Some(truth)) = (v.result, v.truth) else {
+        let (Some(out), Some(truth)) = (v.output(), v.truth) else {
             return;
         };
         // The first working step holds the a-priori P (no update has been made yet).

@@ -114,13 +114,14 @@ pub enum StepError {
     Triad(#[from] TriadError),
 }
 
-/// The attitude of one working step.
+/// The attitude of one working step; `S` is the heading σ's type: `f64`, or [`SigmaDeferred`]
+/// from [`Estimator::step_deferred`].
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct StepOutput {
+pub struct StepOutput<S = f64> {
     /// Heading, rad in [0, 2π).
     pub heading: f64,
     /// Heading 1σ, rad.
-    pub heading_sigma: f64,
+    pub heading_sigma: S,
     /// IMU pitch, rad.
     pub pitch: f64,
     /// IMU roll, rad.
@@ -139,6 +140,39 @@ pub struct StepOutput {
     pub degraded: bool,
     /// This step re-opened the covariance after a run of gated innovations (lockout).
     pub recovered: bool,
+}
+
+/// The heading σ of a [`StepOutput`] not computed by the step: ask
+/// [`Estimator::heading_sigma`] before the next step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct SigmaDeferred;
+
+impl StepOutput<SigmaDeferred> {
+    /// This output with its heading σ.
+    pub fn with_sigma(self, heading_sigma: f64) -> StepOutput {
+        StepOutput {
+            heading: self.heading,
+            heading_sigma,
+            pitch: self.pitch,
+            roll: self.roll,
+            mode: self.mode,
+            reference_stale: self.reference_stale,
+            mode_change: self.mode_change,
+            reset: self.reset,
+            degraded: self.degraded,
+            recovered: self.recovered,
+        }
+    }
+}
+
+/// The per-sample noise of the last heading through the triad and the fixed point, kept for
+/// its σ (the state's part is taken from P when asked).
+#[derive(Debug, Clone, Copy, Default)]
+struct HeadingNoise {
+    pickoff_var: f64,
+    roll_pitch_var: f64,
+    /// 1 − G_K ≈ 0: no azimuth in the triad at all.
+    no_azimuth: bool,
 }
 
 /// The geometry of the last working step, which the filter linearizes about.
@@ -334,6 +368,7 @@ pub struct Estimator<M: DriftModel = HarmonicDriftModel> {
     /// In the Schmidt phase of a correction start (see `consider_parameters_above_sigma`).
     considering: bool,
     geometry: Option<StepGeometry>,
+    heading_noise: HeadingNoise,
     last_update: UpdateRecord,
     counters: FilterCounters,
     measurement_period_ns: u64,
@@ -410,6 +445,7 @@ impl<M: DriftModel> Estimator<M> {
             recovered_now: false,
             considering: false,
             geometry: None,
+            heading_noise: HeadingNoise::default(),
             last_update: UpdateRecord {
                 innovations: [f64::NAN; 2],
                 nis: f64::NAN,
@@ -582,7 +618,39 @@ impl<M: DriftModel> Estimator<M> {
     /// One working step: propagate ĥ1 and Φ to the sample's time, apply a due aiding message
     /// (measurement update), and solve the heading.
     pub fn step(&mut self, esg: &EsgInput) -> Result<StepOutput, StepError> {
+        let out = self.step_from_last(esg, false)?;
+        Ok(self.with_sigma(out))
+    }
+
+    /// [`step`](Self::step) without the heading σ, a quadratic form in the 20 × 20 P (≈ 13 %
+    /// of a working step): for a consumer that wants it at some steps only, from
+    /// [`heading_sigma`](Self::heading_sigma) before the next step. The same state after.
+    pub fn step_deferred(
+        &mut self,
+        esg: &EsgInput,
+    ) -> Result<StepOutput<SigmaDeferred>, StepError> {
         self.step_from_last(esg, false)
+    }
+
+    /// 1σ of the heading of the last successful step, rad: ∂K/∂x P ∂K/∂xᵀ with the P now,
+    /// plus the per-sample noise of the attitude source (pickoff and roll/pitch noise through
+    /// the triad and the fixed point, gain 1/(1 − G_K)); π where the triad has no azimuth.
+    /// `None` before the first heading.
+    pub fn heading_sigma(&self) -> Option<f64> {
+        let grad = &self.geometry.as_ref()?.heading_gradient;
+        let noise = &self.heading_noise;
+        if noise.no_azimuth {
+            return Some(core::f64::consts::PI);
+        }
+        let mut v = self.cov.output_variance(grad);
+        v += noise.pickoff_var;
+        v += noise.roll_pitch_var;
+        Some(v.max(0.0).sqrt())
+    }
+
+    fn with_sigma(&self, out: StepOutput<SigmaDeferred>) -> StepOutput {
+        // The step that returned `out` stored the geometry.
+        out.with_sigma(self.heading_sigma().unwrap_or(f64::NAN))
     }
 
     /// The step of the first sample after a backward jump of the producer's clock (a restarted
@@ -601,7 +669,8 @@ impl<M: DriftModel> Estimator<M> {
                 self.pending_aiding = None;
             }
         }
-        self.step_from_last(esg, true)
+        let out = self.step_from_last(esg, true)?;
+        Ok(self.with_sigma(out))
     }
 
     /// σ of the last heading `dt_s` after the last step with no sample in between (an ESG
@@ -622,7 +691,7 @@ impl<M: DriftModel> Estimator<M> {
         &mut self,
         esg: &EsgInput,
         across_jump: bool,
-    ) -> Result<StepOutput, StepError> {
+    ) -> Result<StepOutput<SigmaDeferred>, StepError> {
         if let Some(last) = self.last_t_ns {
             if esg.t_ns <= last && !across_jump {
                 return Err(StepError::TimeNotIncreasing {
@@ -784,6 +853,7 @@ impl<M: DriftModel> Estimator<M> {
         );
         self.omega = omega;
         self.f_rows = dynamics_rows(&drift_jac, &self.omega, &self.est.h1, &self.int);
+        self.heading_noise = self.heading_noise(&sens);
         self.geometry = Some(StepGeometry {
             epoch,
             mapping_heading,
@@ -793,7 +863,7 @@ impl<M: DriftModel> Estimator<M> {
 
         Ok(StepOutput {
             heading,
-            heading_sigma: self.heading_sigma(&sens, &grad),
+            heading_sigma: SigmaDeferred,
             pitch: esg.pitch,
             roll: esg.roll,
             mode: self.mode,
@@ -805,25 +875,28 @@ impl<M: DriftModel> Estimator<M> {
         })
     }
 
-    /// σ_K² = ∂K/∂x P ∂K/∂xᵀ plus the per-sample noise of the attitude source: pickoff and
-    /// roll/pitch noise through the triad and the fixed point (gain 1/(1 − G_K)).
-    fn heading_sigma(&self, s: &HeadingSensitivity, grad: &StateRow) -> f64 {
+    /// The per-sample noise part of σ_K²: pickoff and roll/pitch noise through the triad and
+    /// the fixed point (gain 1/(1 − G_K)).
+    fn heading_noise(&self, s: &HeadingSensitivity) -> HeadingNoise {
         let conditioning = 1.0 - s.by_h2_heading;
         if conditioning < 1e-9 {
-            // No azimuth in the triad at all.
-            return core::f64::consts::PI;
+            return HeadingNoise {
+                no_azimuth: true,
+                ..HeadingNoise::default()
+            };
         }
         let gain = 1.0 / conditioning;
         let sp = self.tuning.pickoff_sigma * gain;
         let sr = self.tuning.roll_pitch_sigma * gain;
-        let mut v = self.cov.output_variance(grad);
-        v += s.by_pickoff.iter().map(|g| (g * sp).powi(2)).sum::<f64>();
-        v += s
-            .by_roll_pitch
-            .iter()
-            .map(|g| (g * sr).powi(2))
-            .sum::<f64>();
-        v.max(0.0).sqrt()
+        HeadingNoise {
+            pickoff_var: s.by_pickoff.iter().map(|g| (g * sp).powi(2)).sum::<f64>(),
+            roll_pitch_var: s
+                .by_roll_pitch
+                .iter()
+                .map(|g| (g * sr).powi(2))
+                .sum::<f64>(),
+            no_azimuth: false,
+        }
     }
 
     fn noise_sigmas(&self, position: &Position, ref_sigma: f64) -> NoiseSigmas {

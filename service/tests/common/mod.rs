@@ -45,6 +45,12 @@ pub fn feed(
     est: &mut Estimator,
     step: &SimStep,
 ) -> Result<StepOutput, ssgc_service::core::estimator::StepError> {
+    give_aiding(est, step);
+    est.step(&esg_input(step))
+}
+
+/// The step's aiding message, if any, to the core.
+pub fn give_aiding(est: &mut Estimator, step: &SimStep) {
     if let Some(a) = step.aiding {
         let heading = match a.heading_kind {
             HeadingKind::Reference => HeadingAid::Reference {
@@ -68,8 +74,12 @@ pub fn feed(
             heading,
         });
     }
+}
+
+/// The step's ESG sample as the core's input.
+pub fn esg_input(step: &SimStep) -> EsgInput {
     let e = step.esg;
-    est.step(&EsgInput {
+    EsgInput {
         t_ns: e.t_ns,
         h1_pickoff: e.h1_pickoff,
         case_angle: e.case_angle,
@@ -78,7 +88,7 @@ pub fn feed(
         roll: e.roll,
         pitch: e.pitch,
         specific_force: e.specific_force,
-    })
+    }
 }
 
 pub fn simulator(sc: &Scenario) -> Simulator {

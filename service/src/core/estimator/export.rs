@@ -216,6 +216,7 @@ impl<M: DriftModel> Estimator<M> {
             recovered_now: false,
             considering,
             geometry: None,
+            heading_noise: Default::default(),
             last_update: state.last_update,
             counters: state.counters,
             measurement_period_ns: state.measurement_period_ns.max(1),
