@@ -10,11 +10,12 @@
 //!    simulator's pacer do) for N s and records how late each wake-up is: the cost of waking
 //!    an idle CPU, which every event-driven or timed wait pays.
 //! 3. **Cold working step**: the filter core's working step (the paper's calibration
-//!    scenario, in-process, no bus) timed one by one, back to back and with a 100 Hz sleep
-//!    before each: what an idle CPU costs the step itself (caches, TLB and branch predictors
-//!    taken by whatever ran meanwhile), the difference between the criterion figure and the
-//!    service's own counters at 100 Hz; and after the sleep with a throw-away step on a copy
-//!    of the core first (what the hybrid wait does before it polls).
+//!    scenario, in-process, no bus; prediction steps, not the 1 % with an update) timed one
+//!    by one, back to back and with a 100 Hz sleep before each: what an idle CPU costs the
+//!    step itself (caches, TLB and branch predictors taken by whatever ran meanwhile), the
+//!    difference between the criterion figure and the service's own counters at 100 Hz;
+//!    and after the sleep with a throw-away step on a copy of the core first (what the
+//!    hybrid wait does before it polls).
 
 use std::path::Path;
 
@@ -168,7 +169,12 @@ fn step_times(scenario: &Scenario, n: usize, pace: Pace) -> Result<StepTimes, Be
         }
         let t = monotonic_ns();
         std::hint::black_box(feed(&mut est, std::hint::black_box(step)));
-        h.saturating_record((monotonic_ns() - t).max(1));
+        let ns = monotonic_ns() - t;
+        // Prediction steps only, as the service's `step` counter: the 1 % with an update
+        // would be their p99.
+        if step.aiding.is_none() {
+            h.saturating_record(ns.max(1));
+        }
     }
     let q = |p: f64| h.value_at_quantile(p) as f64 * 1e-3;
     Ok(StepTimes {

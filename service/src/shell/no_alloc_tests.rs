@@ -176,6 +176,9 @@ fn the_working_cycle_allocates_nothing() {
         }
     }
     assert_eq!(taken, steps, "every sample processed");
+    // The cycle times in two populations: one update per aiding message, the rest predictions.
+    assert_eq!(processor.updates.count(), steps / 100);
+    assert_eq!(processor.steps.count(), steps - steps / 100);
     assert!(counted > 1000);
     assert_eq!(
         total,

@@ -74,8 +74,9 @@ pub struct Processor {
     esg_origin: Option<UniquePublisherId>,
     aiding_origin: Option<UniquePublisherId>,
     counters: Counters,
-    steps: CycleStats,
-    updates: CycleStats,
+    /// Cycle times of the prediction steps and of the steps that applied an update.
+    pub(super) steps: CycleStats,
+    pub(super) updates: CycleStats,
     esg_outage: Staleness,
     aiding_outage: Staleness,
     pub(super) first_t_ns: Option<u64>,
@@ -404,12 +405,15 @@ impl Processor {
         };
         let step_ns = monotonic_ns().saturating_sub(start);
 
-        self.steps.record(step_ns);
         let applied =
             self.aiding_in_core && !matches!(result, Err(StepError::TimeNotIncreasing { .. }));
+        // Two populations: at 1 Hz aiding and 100 Hz, the updates are 1 % of the steps and
+        // would be the prediction steps' p99 if counted with them.
         if applied {
             self.aiding_in_core = false;
             self.updates.record(step_ns);
+        } else {
+            self.steps.record(step_ns);
         }
         self.over_budget = step_ns > self.config.step_budget_ns();
         if self.over_budget {

@@ -69,7 +69,7 @@ pub struct StatusInputs<'a> {
     pub esg_stale_events: u64,
     /// Aiding outages so far.
     pub aiding_stale_events: u64,
-    /// Cycle times of every step.
+    /// Cycle times of the prediction steps (no aiding message applied).
     pub steps: &'a CycleStats,
     /// Cycle times of the steps that applied an aiding message.
     pub updates: &'a CycleStats,
