@@ -24,8 +24,8 @@ use sensors_sim::simulator::{SimStep, Simulator};
 use serde::Serialize;
 use ssgc_client::inprocess;
 use ssgc_service::core::estimator::Estimator;
-use ssgc_service::shell::convert::{aiding_input, esg_input};
-use ssgc_service::shell::startup::{core_start_mode, filter_tuning, prior_from_calibration};
+use ssgc_service::pipeline::convert::{aiding_input, esg_input};
+use ssgc_service::pipeline::settings::{core_start_mode, filter_tuning, prior_from_calibration};
 
 use crate::cli::{Strategy, ThroughputArgs};
 use crate::error::BenchError;

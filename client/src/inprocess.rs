@@ -1,14 +1,14 @@
-//! An experiment in one process: the simulator library feeds the estimation core directly
-//! through the same payload mappings, validation, conversions, timed mode switch and CSV
-//! writers as the two processes over the bus, so it writes the same `truth.csv` and
-//! `estimate.csv` (a multi-process test checks this row by row). Used for long multi-seed
-//! experiments, where the bus only costs time.
+//! An experiment in one process: the simulator library feeds the service's
+//! [`Pipeline`] directly with the payloads it would publish (validation, time base, aiding
+//! queue, timed mode switch, estimate rows: the service's own code, without the bus and the
+//! clock), and the same CSV writers, so it writes the same `truth.csv` and `estimate.csv` as
+//! the two processes over the bus (a multi-process test checks this byte for byte). Used for
+//! long multi-seed experiments, where the bus only costs time.
 
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use bus_schema::{AidingSample, EsgSample, ValidationError};
-use esg_model::drift_model::HarmonicDriftModel;
+use bus_schema::{AidingSample, AttitudeSolution, EsgSample, ValidationError};
 use indicatif::{ProgressBar, ProgressStyle};
 use sensors_sim::payloads::{aiding_sample, esg_sample};
 use sensors_sim::scenario::Scenario;
@@ -17,13 +17,12 @@ use sensors_sim::simulator::Simulator;
 use sensors_sim::truth::TruthEpoch;
 use sensors_sim::truth_file::{TruthFile, TruthFileError};
 use ssgc_service::core::estimator::{Estimator, SigmaDeferred, StepError, StepOutput};
+use ssgc_service::files::estimate_csv::{EstimateCsv, EstimateCsvError, EstimateRow};
 use ssgc_service::files::{Calibration, CalibrationError, ServiceConfig};
-use ssgc_service::shell::convert::{aiding_input, esg_input};
-use ssgc_service::shell::estimate_csv::{EstimateCsv, EstimateCsvError, EstimateRow};
-use ssgc_service::shell::modes::ModeTracker as Modes;
-use ssgc_service::shell::startup::{
-    calibration_from_snapshot, core_start_mode, filter_tuning, prior_from_calibration,
+use ssgc_service::pipeline::settings::{
+    calibration_from_snapshot, core_start_mode, prior_from_calibration,
 };
+use ssgc_service::pipeline::{Pipeline, Sink, Stepped};
 
 pub mod pipelined;
 
@@ -116,93 +115,131 @@ pub struct Driven {
 pub const PROGRESS_EVERY: u64 = 36_000;
 
 /// One working step of the simulator as the core's side takes it: the payloads it would
-/// publish, validated as the service validates them. (The truth travels apart: the core never
-/// sees it, and the observer only at measurement instants.)
+/// publish, `seq` numbered by the consumer. (The truth travels apart: the core never sees it,
+/// and the observer only at measurement instants.)
 #[derive(Debug, Clone, Copy)]
 pub struct Produced {
     /// The ESG sample.
-    pub esg: Result<EsgSample, ValidationError>,
+    pub esg: EsgSample,
     /// The aiding message of this step (a measurement instant), if any.
-    pub aiding: Option<Result<AidingSample, ValidationError>>,
+    pub aiding: Option<AidingSample>,
 }
 
 impl Produced {
     /// The payloads of one step's readings.
     pub fn from_readings(esg: &EsgReading, aiding: Option<&AidingReading>) -> Self {
-        let esg = esg_sample(esg);
         Self {
-            esg: esg.validate().map(|()| esg),
-            aiding: aiding.map(aiding_sample).map(|a| a.validate().map(|()| a)),
+            esg: esg_sample(esg),
+            aiding: aiding.map(aiding_sample),
         }
     }
 }
 
-/// The core's side of a drive: the estimator with the service's settings and the timed mode
-/// switch, fed one [`Produced`] step after the other.
+/// The core's side of a drive: the service's pipeline (σ deferred to the steps looked at),
+/// fed one [`Produced`] step after the other as a producer publishes them.
 struct Consumer {
-    est: Estimator,
-    modes: Modes,
-    first_t_ns: Option<u64>,
+    pipeline: Pipeline,
+    aiding_seq: u64,
     processed: u64,
     last_t_ns: u64,
 }
 
+/// The publisher id of the simulator in a drive (one producer, never restarted).
+const ORIGIN: u128 = 1;
+
+/// The pipeline's results during a drive: every step to the observer, the rows to the
+/// estimate file if there is one. The attitudes are not looked at.
+struct DriveSink<'a, O> {
+    index: u64,
+    truth: Option<&'a TruthEpoch>,
+    aiding: bool,
+    observe: &'a mut O,
+    estimate: Option<&'a mut EstimateCsv>,
+}
+
+impl<O: FnMut(&StepView) -> Result<(), InProcessError>> Sink for DriveSink<'_, O> {
+    type Error = InProcessError;
+
+    fn attitude(&mut self, _: &AttitudeSolution) -> Result<(), InProcessError> {
+        Ok(())
+    }
+
+    fn estimate(&mut self, row: &EstimateRow<'_>) -> Result<(), InProcessError> {
+        if let Some(csv) = self.estimate.as_deref_mut() {
+            csv.write(row)?;
+        }
+        Ok(())
+    }
+
+    fn stepped(&mut self, step: &Stepped<'_>) -> Result<(), InProcessError> {
+        (self.observe)(&StepView {
+            index: self.index,
+            t_s: step.t_s,
+            t_ns: step.t_ns,
+            truth: self.truth,
+            estimator: step.estimator,
+            result: step.result,
+            aiding: self.aiding,
+        })
+    }
+}
+
 impl Consumer {
     fn new(config: &ServiceConfig, calibration: &Calibration) -> Self {
-        let mut est = Estimator::with_model(
-            HarmonicDriftModel,
+        let mut pipeline = Pipeline::new(
+            config.clone(),
             prior_from_calibration(calibration),
             core_start_mode(config.filter.start_mode),
+            0,
         );
-        est.set_tuning(filter_tuning(config));
-        est.set_measurement_period_ns(config.measurement_period_ns());
+        pipeline.defer_sigma(true);
         Self {
-            est,
-            modes: Modes::new(config.filter.switch_to_correction_at_s),
-            first_t_ns: None,
+            pipeline,
+            aiding_seq: 0,
             processed: 0,
             last_t_ns: 0,
         }
     }
 
-    /// Working step `i`: aiding, timed switch, step, observer; signals every 1000 steps,
-    /// progress every [`PROGRESS_EVERY`].
+    /// Working step `i`: its aiding and ESG sample through the pipeline, the observer, the
+    /// rows into `estimate`; signals every 1000 steps, progress every [`PROGRESS_EVERY`]. A
+    /// sample the pipeline rejects is an error (the simulator and the schema disagree).
     fn step(
         &mut self,
         i: u64,
         step: &Produced,
         truth: Option<&TruthEpoch>,
         observe: &mut impl FnMut(&StepView) -> Result<(), InProcessError>,
+        estimate: Option<&mut EstimateCsv>,
         progress: &mut impl FnMut(u64),
     ) -> Result<(), InProcessError> {
         let invalid = |e: ValidationError| InProcessError::Invalid {
             step: i,
             message: e.to_string(),
         };
-        let est = &mut self.est;
-        let mut aiding = false;
+        // The sample time stands for the arrival time: nothing is late in a drive.
+        let now_ns = step.esg.t_ns;
         if let Some(a) = &step.aiding {
-            est.aiding(&aiding_input(a.as_ref().map_err(|e| invalid(*e))?));
-            aiding = true;
+            let a = AidingSample {
+                seq: self.aiding_seq,
+                ..*a
+            };
+            self.aiding_seq += 1;
+            self.pipeline.aiding(&a, ORIGIN, now_ns).map_err(invalid)?;
         }
-        let sample = step.esg.as_ref().map_err(|e| invalid(*e))?;
-        let first = *self.first_t_ns.get_or_insert(sample.t_ns);
-        let elapsed_ns = sample.t_ns.saturating_sub(first);
-        self.modes.timed_switch(est, elapsed_ns);
-        let result = est.step_deferred(&esg_input(sample));
-        self.processed += 1;
-        self.last_t_ns = sample.t_ns;
-        let t_s = elapsed_ns as f64 * 1e-9;
-        self.modes.observe(est.mode(), t_s);
-        observe(&StepView {
+        let esg = EsgSample { seq: i, ..step.esg };
+        let mut sink = DriveSink {
             index: i,
-            t_s,
-            t_ns: sample.t_ns,
             truth,
-            estimator: est,
-            result: &result,
-            aiding,
-        })?;
+            aiding: step.aiding.is_some(),
+            observe,
+            estimate,
+        };
+        self.pipeline
+            .esg(&esg, ORIGIN, now_ns, &mut sink)?
+            .map_err(invalid)?;
+        self.processed += 1;
+        self.last_t_ns = esg.t_ns;
         if i.is_multiple_of(1000) && crate::signals::requested() {
             return Err(InProcessError::Stopped {
                 signal: crate::signals::received_name().unwrap_or("a signal"),
@@ -217,36 +254,26 @@ impl Consumer {
 
     fn finish(self) -> Driven {
         Driven {
-            estimator: self.est,
+            estimator: self.pipeline.into_estimator(),
             processed: self.processed,
             last_t_ns: self.last_t_ns,
         }
     }
 }
 
-/// The simulator feeding the core with the service settings `config` and a-priori
-/// `calibration`, through the same payload mappings, validation, conversions and timed mode
-/// switch as the two processes; `observe` sees every step, `progress` gets the step index
-/// every [`PROGRESS_EVERY`] steps. Stops with [`InProcessError::Stopped`] on SIGINT/SIGTERM
-/// (when [`crate::signals::install`] was called). One thread; [`drive_pipelined`] gives the
-/// same results on two.
+/// The simulator feeding the service's pipeline with the settings `config` and a-priori
+/// `calibration`, as the two processes do over the bus; `observe` sees every step,
+/// `progress` gets the step index every [`PROGRESS_EVERY`] steps. Stops with
+/// [`InProcessError::Stopped`] on SIGINT/SIGTERM (when [`crate::signals::install`] was
+/// called). One thread; [`drive_pipelined`] gives the same results on two.
 pub fn drive(
     scenario: &Scenario,
     config: &ServiceConfig,
     calibration: &Calibration,
-    mut observe: impl FnMut(&StepView) -> Result<(), InProcessError>,
-    mut progress: impl FnMut(u64),
+    observe: impl FnMut(&StepView) -> Result<(), InProcessError>,
+    progress: impl FnMut(u64),
 ) -> Result<Driven, InProcessError> {
-    let mut consumer = Consumer::new(config, calibration);
-    let mut sim = Simulator::new(scenario);
-    let mut i = 0;
-    while let Some((truth, esg, aiding)) = sim.advance() {
-        let produced = Produced::from_readings(&esg, aiding.as_ref());
-        let truth = aiding.is_some().then_some(truth);
-        consumer.step(i, &produced, truth, &mut observe, &mut progress)?;
-        i += 1;
-    }
-    Ok(consumer.finish())
+    drive_into(scenario, config, calibration, None, observe, progress)
 }
 
 /// [`drive`] with the simulator on a thread of its own, [`pipelined::BATCH`] steps ahead at
@@ -256,12 +283,47 @@ pub fn drive_pipelined(
     scenario: &Scenario,
     config: &ServiceConfig,
     calibration: &Calibration,
+    observe: impl FnMut(&StepView) -> Result<(), InProcessError>,
+    progress: impl FnMut(u64),
+) -> Result<Driven, InProcessError> {
+    drive_pipelined_into(scenario, config, calibration, None, observe, progress)
+}
+
+/// [`drive`], the pipeline's estimate rows written into `estimate`.
+fn drive_into(
+    scenario: &Scenario,
+    config: &ServiceConfig,
+    calibration: &Calibration,
+    mut estimate: Option<&mut EstimateCsv>,
+    mut observe: impl FnMut(&StepView) -> Result<(), InProcessError>,
+    mut progress: impl FnMut(u64),
+) -> Result<Driven, InProcessError> {
+    let mut consumer = Consumer::new(config, calibration);
+    let mut sim = Simulator::new(scenario);
+    let mut i = 0;
+    while let Some((truth, esg, aiding)) = sim.advance() {
+        let produced = Produced::from_readings(&esg, aiding.as_ref());
+        let truth = aiding.is_some().then_some(truth);
+        let rows = estimate.as_deref_mut();
+        consumer.step(i, &produced, truth, &mut observe, rows, &mut progress)?;
+        i += 1;
+    }
+    Ok(consumer.finish())
+}
+
+/// [`drive_pipelined`], the pipeline's estimate rows written into `estimate`.
+fn drive_pipelined_into(
+    scenario: &Scenario,
+    config: &ServiceConfig,
+    calibration: &Calibration,
+    mut estimate: Option<&mut EstimateCsv>,
     mut observe: impl FnMut(&StepView) -> Result<(), InProcessError>,
     mut progress: impl FnMut(u64),
 ) -> Result<Driven, InProcessError> {
     let mut consumer = Consumer::new(config, calibration);
     pipelined::run(scenario, |i, step, truth| {
-        consumer.step(i, step, truth, &mut observe, &mut progress)
+        let rows = estimate.as_deref_mut();
+        consumer.step(i, step, truth, &mut observe, rows, &mut progress)
     })?;
     Ok(consumer.finish())
 }
@@ -287,25 +349,9 @@ pub fn run(
         );
         bar
     });
-    let write_rows = |v: &StepView| {
-        if !v.aiding {
-            return Ok(());
-        }
+    let write_truth = |v: &StepView| {
         if let Some(t) = v.truth {
             truth.write(t)?;
-        }
-        if !matches!(v.result, Err(StepError::TimeNotIncreasing { .. })) {
-            let snapshot = v.estimator.snapshot();
-            let out = v.output();
-            estimate.write(&EstimateRow {
-                t_s: v.t_s,
-                t_ns: v.t_ns,
-                mode: v.estimator.mode().code(),
-                heading: out.map_or(f64::NAN, |o| o.heading),
-                heading_sigma: out.map_or(f64::NAN, |o| o.heading_sigma),
-                degraded: out.is_some_and(|o| o.degraded),
-                snapshot: &snapshot,
-            })?;
         }
         Ok(())
     };
@@ -320,10 +366,11 @@ pub fn run(
     };
     // Two threads when there are two CPUs: the same rows either way.
     let two_cpus = std::thread::available_parallelism().is_ok_and(|n| n.get() >= 2);
+    let rows = Some(&mut estimate);
     let driven = if two_cpus {
-        drive_pipelined(scenario, config, calibration, write_rows, show)
+        drive_pipelined_into(scenario, config, calibration, rows, write_truth, show)
     } else {
-        drive(scenario, config, calibration, write_rows, show)
+        drive_into(scenario, config, calibration, rows, write_truth, show)
     };
     // The files hold the run so far, also when it was stopped.
     truth.flush()?;

@@ -1,14 +1,14 @@
 //! Bad input, property-tested: random and adversarial ESG and aiding samples (NaN, ±inf,
 //! subnormals, huge values, non-unit vectors, duplicated or backwards `seq`/`t_ns`, gaps,
-//! latitude > 90°, reference headings out of range, unknown flag bits) go through what the
-//! processor does with a sample: `validate`, the ESG `TimeBase` (aiding: `SequenceTracker`), `shell::convert`, and the
-//! core (`Estimator::aiding`/`step`). Nothing panics, every reject is counted by its reason
-//! (tried = accepted + Σ rejected), and, in the core part, the estimate stays finite and P
-//! positive definite after every step.
+//! latitude > 90°, reference headings out of range, unknown flag bits) go through the
+//! service's `Pipeline` as the shell gives them from the bus: `validate`, the ESG time base,
+//! the aiding sequence and queue, the conversions and the core. Nothing panics, every reject
+//! is counted by its reason (tried = accepted + Σ rejected), and, in the core part, the
+//! estimate stays finite and P positive definite after every step.
 //!
 //! Sizes: 1000 cases × 1000 ESG steps (10⁶ ESG samples, plus their aiding and the injected
-//! copies) through validation; 100 cases × 2000 steps (2·10⁵ ESG steps, of which ≥ 10⁵ pass
-//! validation and reach the core) also through the core.
+//! copies) counted; 100 cases × 2000 steps (2·10⁵ ESG steps, of which ≥ 10⁵ pass validation
+//! and reach the core) with the core checked after every step.
 //! The base samples are a valid run of the simulator; each step may be mutated.
 
 mod common;
@@ -16,13 +16,14 @@ mod common;
 use std::cell::RefCell;
 use std::f64::consts::{FRAC_PI_2, TAU};
 
-use bus_schema::{AidingSample, EsgSample, RejectReason, SequenceTracker};
+use bus_schema::{AidingSample, AttitudeSolution, EsgSample, RejectReason};
 use proptest::prelude::*;
 use proptest::test_runner::{Config, TestRunner};
 use sensors_sim::payloads::{aiding_sample, esg_sample};
-use ssgc_service::core::estimator::{Estimator, Mode, StepError};
-use ssgc_service::shell::convert::{aiding_input, esg_input};
-use ssgc_service::shell::time_base::{TimeBase, Verdict};
+use sensors_sim::scenario::Scenario;
+use ssgc_service::core::estimator::{Mode, StartMode, StepError};
+use ssgc_service::files::ServiceConfig;
+use ssgc_service::pipeline::{Pipeline, Sink, Stepped};
 
 /// A value that breaks things.
 fn nasty() -> impl Strategy<Value = f64> {
@@ -136,76 +137,48 @@ impl Totals {
     }
 }
 
-/// Validation, sequencing, conversion and (optionally) the core, as the processor does.
-struct Pipeline {
-    esg_time: TimeBase,
-    aiding_seq: SequenceTracker,
-    est: Option<Estimator>,
+/// The service's pipeline, with what it gave counted (and, with `check_core`, the core checked
+/// after every step).
+struct Fed {
+    pipeline: Pipeline,
+    sink: Checks,
+    tried: u64,
+}
+
+/// Counts the steps by outcome; checks the estimate and P.
+struct Checks {
+    check_core: bool,
     t: Totals,
 }
 
-impl Pipeline {
-    fn aiding(&mut self, s: &AidingSample) {
-        self.t.tried += 1;
-        match s
-            .validate()
-            .and_then(|()| self.aiding_seq.check(s.seq, s.t_ns))
-        {
-            Err(e) => self.t.rejected[e.reason() as usize] += 1,
-            Ok(_) => {
-                self.t.accepted += 1;
-                let input = aiding_input(s);
-                if let Some(est) = self.est.as_mut() {
-                    est.aiding(&input);
-                }
-            }
-        }
+impl Sink for Checks {
+    type Error = TestCaseError;
+
+    fn attitude(&mut self, a: &AttitudeSolution) -> Result<(), TestCaseError> {
+        prop_assert!(a.validate().is_ok(), "{a:?}");
+        Ok(())
     }
 
-    fn esg(&mut self, s: &EsgSample) -> Result<(), TestCaseError> {
-        self.t.tried += 1;
-        let verdict = match s
-            .validate()
-            .and_then(|()| self.esg_time.check(s.seq, s.t_ns, false))
-        {
-            Ok(verdict) => verdict,
-            Err(e) => {
-                self.t.rejected[e.reason() as usize] += 1;
-                return Ok(());
-            }
-        };
-        let input = esg_input(s);
-        let Some(est) = self.est.as_mut() else {
-            self.t.accepted += 1;
-            return Ok(());
-        };
+    fn stepped(&mut self, step: &Stepped<'_>) -> Result<(), TestCaseError> {
         self.t.core_steps += 1;
-        let stepped = match verdict {
-            Verdict::Jump { .. } => est.step_across_time_jump(&input),
-            Verdict::InOrder { .. } => est.step(&input),
-        };
-        match stepped {
-            Ok(out) => {
-                self.t.accepted += 1;
+        match step.result {
+            Ok(_) => {
                 self.t.core_headings += 1;
+                let out = step.output().expect("a heading");
                 prop_assert!(
                     out.heading.is_finite() && out.heading_sigma.is_finite(),
                     "{out:?}"
                 );
             }
-            // The processor counts this one as a time-backwards reject.
-            Err(StepError::TimeNotIncreasing { .. }) => {
-                self.t.rejected[RejectReason::TimeBackwards as usize] += 1;
-            }
-            Err(StepError::Initialising) => {
-                self.t.accepted += 1;
-                self.t.core_initialising += 1;
-            }
-            Err(StepError::Triad(_)) => {
-                self.t.accepted += 1;
-                self.t.core_no_triad += 1;
-            }
+            // Counted by the pipeline as a time-backwards reject.
+            Err(StepError::TimeNotIncreasing { .. }) => self.t.core_steps -= 1,
+            Err(StepError::Initialising) => self.t.core_initialising += 1,
+            Err(StepError::Triad(_)) => self.t.core_no_triad += 1,
         }
+        if !self.check_core {
+            return Ok(());
+        }
+        let est = step.estimator;
         let snap = est.snapshot();
         let values = snap
             .spin_axis
@@ -218,15 +191,52 @@ impl Pipeline {
         }
         prop_assert!(
             est.covariance().is_positive_definite(),
-            "P lost positive definiteness at ESG seq {} t_ns {}: {:?}, P diagonal {:?}, {:?}",
-            s.seq,
-            s.t_ns,
-            s,
+            "P lost positive definiteness at t_ns {}: P diagonal {:?}, {:?}",
+            step.t_ns,
             est.covariance().matrix().diagonal().as_slice(),
             est.counters()
         );
         self.t.pd_checks += 1;
         Ok(())
+    }
+}
+
+impl Fed {
+    fn new(sc: &Scenario, check_core: bool) -> Fed {
+        let mut config = ServiceConfig::default();
+        config.noise.pickoff_noise_arcsec = sc.esg.pickoff_noise_arcsec;
+        config.noise.roll_pitch_noise_arcsec = sc.imu.roll_pitch_noise_arcsec;
+        let pipeline = Pipeline::new(config, common::prior(sc), StartMode::Calibration, 0);
+        Fed {
+            pipeline,
+            sink: Checks {
+                check_core,
+                t: Totals::default(),
+            },
+            tried: 0,
+        }
+    }
+
+    fn aiding(&mut self, s: &AidingSample) {
+        self.tried += 1;
+        let _ = self.pipeline.aiding(s, 1, s.t_ns);
+    }
+
+    fn esg(&mut self, s: &EsgSample) -> Result<(), TestCaseError> {
+        self.tried += 1;
+        let _ = self.pipeline.esg(s, 1, s.t_ns, &mut self.sink)?;
+        Ok(())
+    }
+
+    /// The totals, accepted and rejected as the pipeline counted them.
+    fn totals(&self) -> Totals {
+        let c = self.pipeline.counters();
+        Totals {
+            tried: self.tried,
+            accepted: c.esg_processed + c.aiding_processed,
+            rejected: c.rejected,
+            ..self.sink.t.clone()
+        }
     }
 }
 
@@ -255,7 +265,7 @@ fn set_aiding_field(a: &mut AidingSample, i: usize, v: f64) {
 
 /// Runs the base samples with `muts` (one per step) through `p`.
 fn drive(
-    p: &mut Pipeline,
+    p: &mut Fed,
     base: &[(EsgSample, Option<AidingSample>)],
     muts: &[Mutation],
 ) -> Result<(), TestCaseError> {
@@ -313,16 +323,11 @@ fn run(cases: u32, steps: usize, with_core: bool) -> Totals {
     let strategy = proptest::collection::vec(mutation(), steps);
     let sc = common::load("paper-fig3-calibration.toml");
     let result = runner.run(&strategy, |muts| {
-        let mut p = Pipeline {
-            esg_time: TimeBase::new(10_000_000, 10),
-            aiding_seq: SequenceTracker::new(),
-            est: with_core.then(|| common::estimator(&sc)),
-            t: Totals::default(),
-        };
+        let mut p = Fed::new(&sc, with_core);
         drive(&mut p, &base, &muts)?;
-        let t = &p.t;
+        let t = p.totals();
         prop_assert_eq!(t.tried, t.accepted + t.rejected.iter().sum::<u64>());
-        totals.borrow_mut().add(t);
+        totals.borrow_mut().add(&t);
         Ok(())
     });
     if let Err(e) = result {

@@ -17,6 +17,7 @@
 mod calibration;
 pub mod checkpoint;
 mod config;
+pub mod estimate_csv;
 mod toml_error;
 
 pub use calibration::{

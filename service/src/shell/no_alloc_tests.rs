@@ -1,6 +1,6 @@
 //! The working cycle allocates nothing of its own in steady state: a counting global allocator
 //! (of this unit-test binary only) counts the allocations of the measuring thread around
-//! `Processor::cycle` (and the hybrid wait's `Processor::warm_up`) while the simulator's
+//! `Processor::cycle` (the bus around the pipeline) and the hybrid wait's `Processor::warm_up` while the simulator's
 //! samples travel over a real iceoryx2 bus of its own (ESG at every step, aiding and an
 //! estimate-CSV row every 100, the status every 50).
 //!
@@ -20,9 +20,9 @@ use sensors_sim::sensors::HeadingKind;
 use sensors_sim::simulator::Simulator;
 
 use crate::core::estimator::{Prior, StartMode};
+use crate::files::estimate_csv::EstimateCsv;
 use crate::files::ServiceConfig;
 use crate::shell::bus::Bus;
-use crate::shell::estimate_csv::EstimateCsv;
 use crate::shell::processor::{Processor, Wake};
 
 struct Counting;
@@ -157,9 +157,13 @@ fn the_working_cycle_allocates_nothing() {
         // The hybrid wait's warm-up before every other sample allocates nothing and leaves
         // the core it warms for as it was.
         if k % 200 == 1 {
-            let before = format!("{:?}", processor.est);
+            let before = format!("{:?}", processor.pipeline().estimator());
             processor.warm_up();
-            assert_eq!(before, format!("{:?}", processor.est), "step {k}");
+            assert_eq!(
+                before,
+                format!("{:?}", processor.pipeline().estimator()),
+                "step {k}"
+            );
         }
         let warm = k % 2 == 1;
         let (result, n) = allocations(|| {
@@ -177,8 +181,11 @@ fn the_working_cycle_allocates_nothing() {
     }
     assert_eq!(taken, steps, "every sample processed");
     // The cycle times in two populations: one update per aiding message, the rest predictions.
-    assert_eq!(processor.updates.count(), steps / 100);
-    assert_eq!(processor.steps.count(), steps - steps / 100);
+    assert_eq!(processor.pipeline().update_times().count(), steps / 100);
+    assert_eq!(
+        processor.pipeline().step_times().count(),
+        steps - steps / 100
+    );
     assert!(counted > 1000);
     assert_eq!(
         total,

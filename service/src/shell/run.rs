@@ -7,51 +7,19 @@
 //! memory. Exit codes: 0 after a signal, 2 for bad options or files, 1 for a failure of the
 //! bus or of the estimate file while running.
 
-use core::time::Duration;
-
 use bus_schema::{monotonic_ns, OpenError};
-use iceoryx2::node::NodeWaitFailure;
-use iceoryx2::prelude::*;
-use iceoryx2::waitset::{WaitSetAttachmentError, WaitSetCreateError, WaitSetRunError};
 
+use crate::files::estimate_csv::{EstimateCsv, EstimateCsvError};
 use crate::files::WaitStrategy;
-use crate::shell::bus::{Bus, BusError};
+use crate::shell::bus::Bus;
 use crate::shell::cli::Cli;
-use crate::shell::estimate_csv::{EstimateCsv, EstimateCsvError};
 use crate::shell::processor::Processor;
 use crate::shell::startup::{Startup, StartupError};
+use crate::shell::wait::{signal_poll, LoopError, Stop};
 use crate::shell::{wait_busy, wait_event, wait_hybrid};
 
 /// The node name (*contract*).
 pub const NODE_NAME: &str = "ssgc-service";
-
-/// The loop ended because SIGINT or SIGTERM was received.
-///
-/// iceoryx2 captures more signals than these two (SIGCONT, SIGTSTP, SIGUSR1, …); any of them
-/// interrupts a wait (`Interrupt`), which is therefore not a stop by itself: only a pending
-/// SIGINT/SIGTERM (`TerminationRequest`, read from its handler) is.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Stop;
-
-/// Why the working loop failed.
-#[derive(Debug, thiserror::Error)]
-pub enum LoopError {
-    /// A port failed.
-    #[error(transparent)]
-    Bus(#[from] BusError),
-    /// A listener could not be opened.
-    #[error(transparent)]
-    Open(#[from] OpenError),
-    /// The WaitSet could not be created.
-    #[error("cannot create the WaitSet: {0}")]
-    WaitSetCreate(WaitSetCreateError),
-    /// A listener or the interval could not be attached.
-    #[error("cannot attach to the WaitSet: {0}")]
-    WaitSetAttach(WaitSetAttachmentError),
-    /// Waiting failed.
-    #[error("the WaitSet failed: {0}")]
-    WaitSetRun(WaitSetRunError),
-}
 
 /// Why a run failed.
 #[derive(Debug, thiserror::Error)]
@@ -139,23 +107,4 @@ pub fn run(cli: &Cli, stop_pending: bool) -> Result<(), RunError> {
     drop(bus);
     result?;
     finished.map_err(RunError::WriteCsv)
-}
-
-/// Polls iceoryx2's signal handler (`Node::wait` with a zero cycle): `Some` if SIGINT or
-/// SIGTERM is pending. The flag is cleared when read.
-pub fn signal_poll(node: &Node<ipc::Service>) -> Option<Stop> {
-    sleep(node, 0)
-}
-
-/// Sleeps `ns`, cut short by a signal; `Some` if it was SIGINT or SIGTERM.
-pub fn sleep(node: &Node<ipc::Service>, ns: u64) -> Option<Stop> {
-    match node.wait(Duration::from_nanos(ns)) {
-        Ok(()) => None,
-        Err(NodeWaitFailure::TerminationRequest) => Some(Stop),
-        // Some signal cut the sleep short: `wait` reads the handler's flag first.
-        Err(NodeWaitFailure::Interrupt) => match node.wait(Duration::ZERO) {
-            Err(NodeWaitFailure::TerminationRequest) => Some(Stop),
-            _ => None,
-        },
-    }
 }

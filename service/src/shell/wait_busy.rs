@@ -7,8 +7,7 @@ use bus_schema::monotonic_ns;
 
 use crate::shell::bus::Bus;
 use crate::shell::processor::{Processor, Wake};
-use crate::shell::run::{signal_poll, LoopError, Stop};
-use crate::shell::wait_event::status_period;
+use crate::shell::wait::{signal_poll, status_period, LoopError, Stop};
 
 /// How often the clock-driven work runs, ns.
 pub const TICK_NS: u64 = 1_000_000;

@@ -16,7 +16,7 @@ use iceoryx2::waitset::WaitSetRunResult;
 use crate::files::ServiceConfig;
 use crate::shell::bus::{Bus, Listeners};
 use crate::shell::processor::{Processor, Wake};
-use crate::shell::run::{LoopError, Stop};
+use crate::shell::wait::{status_period, LoopError, Stop};
 
 /// Runs cycles until a stop signal.
 pub fn run(bus: &Bus, processor: &mut Processor) -> Result<Stop, LoopError> {
@@ -104,9 +104,4 @@ impl Waiter<'_, '_> {
         };
         Ok((wake, stop))
     }
-}
-
-/// The status period of `runtime.status_rate_hz`.
-pub fn status_period(config: &ServiceConfig) -> Duration {
-    Duration::from_secs_f64(1.0 / config.runtime.status_rate_hz)
 }

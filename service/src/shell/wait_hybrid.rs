@@ -17,7 +17,7 @@
 //! lead, so at 100 Hz the strategy costs roughly lead / period of a core (2–5 %).
 //!
 //! Before polling, the loop runs a throw-away step on a copy of the core
-//! ([`Processor::warm_up`]): the real step then finds its code and data in the caches.
+//! ([`Processor::warm_up`], see [`crate::pipeline::Pipeline::warm_up`]): the real step then finds its code and data in the caches.
 //!
 //! Latency close to the busy strategy's at a few per cent of a core while the producer keeps
 //! its rate; otherwise it behaves as the event strategy, and while the poll keeps missing the
@@ -36,7 +36,7 @@ use bus_schema::monotonic_ns;
 
 use crate::shell::bus::Bus;
 use crate::shell::processor::Processor;
-use crate::shell::run::{LoopError, Stop};
+use crate::shell::wait::{LoopError, Stop};
 use crate::shell::wait_event::with_waiter;
 
 /// Wake up this long (plus the oversleep estimate) before the next sample is due, and poll

@@ -1,14 +1,16 @@
 //! In-process driver shared by the core's scenario tests: the simulator library feeds the
-//! estimator directly, no bus.
+//! estimator directly, no bus, through the payloads a producer publishes and the pipeline's
+//! conversions (`ssgc_service::pipeline::convert`), so the core sees what the service gives it.
 
 #![allow(dead_code)]
 
 use esg_model::earth::ARCSEC;
+use sensors_sim::payloads::{aiding_sample, esg_sample};
 use sensors_sim::scenario::Scenario;
-use sensors_sim::sensors::HeadingKind;
 use sensors_sim::simulator::{SimStep, Simulator};
 use ssgc_service::core::estimator::{Estimator, FilterTuning, Prior, StartMode, StepOutput};
-use ssgc_service::core::inputs::{AidingInput, EsgInput, HeadingAid, Position};
+use ssgc_service::core::inputs::EsgInput;
+use ssgc_service::pipeline::convert;
 
 pub fn load(name: &str) -> Scenario {
     let path = format!("{}/../scenarios/{name}", env!("CARGO_MANIFEST_DIR"));
@@ -51,44 +53,14 @@ pub fn feed(
 
 /// The step's aiding message, if any, to the core.
 pub fn give_aiding(est: &mut Estimator, step: &SimStep) {
-    if let Some(a) = step.aiding {
-        let heading = match a.heading_kind {
-            HeadingKind::Reference => HeadingAid::Reference {
-                heading: a.heading,
-                sigma: a.heading_sigma,
-            },
-            HeadingKind::Coarse => HeadingAid::Coarse {
-                heading: a.heading,
-                sigma: a.heading_sigma,
-            },
-            HeadingKind::Unavailable => HeadingAid::None,
-        };
-        est.aiding(&AidingInput {
-            t_ns: a.t_ns,
-            position: Some(Position {
-                lat: a.lat,
-                lon: a.lon,
-                height: a.height,
-                sigma_m: a.position_sigma_m,
-            }),
-            heading,
-        });
+    if let Some(a) = &step.aiding {
+        est.aiding(&convert::aiding_input(&aiding_sample(a)));
     }
 }
 
 /// The step's ESG sample as the core's input.
 pub fn esg_input(step: &SimStep) -> EsgInput {
-    let e = step.esg;
-    EsgInput {
-        t_ns: e.t_ns,
-        h1_pickoff: e.h1_pickoff,
-        case_angle: e.case_angle,
-        mount_azimuth: e.mount_azimuth,
-        mount_tilt: e.mount_tilt,
-        roll: e.roll,
-        pitch: e.pitch,
-        specific_force: e.specific_force,
-    }
+    convert::esg_input(&esg_sample(&step.esg))
 }
 
 pub fn simulator(sc: &Scenario) -> Simulator {

@@ -10,7 +10,7 @@
 //! ```
 //! use bus_schema::ModeReason;
 //! use ssgc_service::core::estimator::Mode;
-//! use ssgc_service::shell::modes::ModeTracker;
+//! use ssgc_service::pipeline::modes::ModeTracker;
 //!
 //! let mut modes = ModeTracker::new(Some(3600.0));
 //! assert_eq!((modes.mode(), modes.reason()), (Mode::Init, ModeReason::Startup));

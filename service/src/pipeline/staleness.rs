@@ -8,7 +8,7 @@
 //! [`Staleness::deadline_passed`]; the busy strategy asks [`Staleness::due`] on each poll.
 //!
 //! ```
-//! use ssgc_service::shell::staleness::Staleness;
+//! use ssgc_service::pipeline::staleness::Staleness;
 //!
 //! let mut esg = Staleness::new("ESG", 20_000_000);
 //! assert!(!esg.deadline_passed(1_000_000_000)); // nothing ever arrived: waiting

@@ -17,7 +17,7 @@
 //! flushed every [`FLUSH_INTERVAL_NS`] and at exit.
 //!
 //! ```
-//! use ssgc_service::shell::estimate_csv::COLUMNS;
+//! use ssgc_service::files::estimate_csv::COLUMNS;
 //! assert_eq!(COLUMNS.len(), 48);
 //! assert_eq!(&COLUMNS[..3], &["t_s", "t_ns", "mode"]);
 //! assert_eq!(COLUMNS[26], "sigma_k0");

@@ -13,7 +13,7 @@
 //! - A repeated or old `seq` is rejected (`duplicate_seq`) as before.
 //!
 //! ```
-//! use ssgc_service::shell::time_base::{TimeBase, Verdict};
+//! use ssgc_service::pipeline::time_base::{TimeBase, Verdict};
 //!
 //! let period = 10_000_000;
 //! let mut tb = TimeBase::new(period, 3);

@@ -1,11 +1,11 @@
 //! Bus payloads (already validated) → the core's inputs, in the core's frame-tagged types.
 //! The σ travel as the sample gives them; the config's `[noise]` overrides reach the core in
-//! its `FilterTuning` ([`crate::shell::startup::filter_tuning`]).
+//! its `FilterTuning` ([`crate::pipeline::settings::filter_tuning`]).
 //!
 //! ```
 //! use bus_schema::AidingSample;
 //! use ssgc_service::core::inputs::HeadingAid;
-//! use ssgc_service::shell::convert::aiding_input;
+//! use ssgc_service::pipeline::convert::aiding_input;
 //!
 //! let sample = AidingSample {
 //!     ref_heading_rad: 0.5,

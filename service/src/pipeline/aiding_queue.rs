@@ -1,16 +1,16 @@
-//! Aiding messages held by the shell until the working step they belong to.
+//! Aiding messages held by the pipeline until the working step they belong to.
 //!
 //! The core keeps one pending aiding message and applies it at the first step whose time
 //! reaches the message's time of validity; a second message given before that replaces the
 //! first. The shell drains `ssgc/aiding` whenever it looks at the bus, which at `--speed max`
-//! can be well ahead of the ESG samples it is processing, so it keeps the messages here (in
+//! can be well ahead of the ESG samples being processed, so the pipeline keeps the messages here (in
 //! arrival order, fixed capacity, no allocation) and hands each to the core right before the
 //! step that applies it. The core therefore sees the same sequence however far ahead the
 //! shell has read: the run is deterministic.
 //!
 //! ```
 //! use ssgc_service::core::inputs::{AidingInput, HeadingAid};
-//! use ssgc_service::shell::aiding_queue::AidingQueue;
+//! use ssgc_service::pipeline::aiding_queue::AidingQueue;
 //!
 //! let aid = |t_ns| AidingInput { t_ns, position: None, heading: HeadingAid::None };
 //! let mut queue = AidingQueue::default();

@@ -11,7 +11,7 @@
 //!
 //! ```
 //! use bus_schema::AttitudeSolution;
-//! use ssgc_service::shell::attitude::Held;
+//! use ssgc_service::pipeline::attitude::Held;
 //!
 //! let held = Held::default();
 //! let a = held.solution(AttitudeSolution::ESG_STALE);

@@ -6,7 +6,7 @@
 //!
 //! ```
 //! use bus_schema::RejectReason;
-//! use ssgc_service::shell::status::Counters;
+//! use ssgc_service::pipeline::status::Counters;
 //!
 //! let mut counters = Counters::default();
 //! assert_eq!(counters.reject(RejectReason::NonFinite), 1);
@@ -16,7 +16,7 @@
 use bus_schema::{RejectReason, StatusSample};
 
 use crate::core::estimator::EstimateSnapshot;
-use crate::shell::cycle_stats::CycleStats;
+use crate::pipeline::cycle_stats::CycleStats;
 
 /// Event counters of a run.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
