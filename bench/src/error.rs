@@ -16,6 +16,9 @@ pub enum BenchError {
     /// The service config could not be read back or written.
     #[error(transparent)]
     Config(#[from] ssgc_service::files::ConfigError),
+    /// The service's config or calibration file could not be derived or written.
+    #[error(transparent)]
+    Inputs(#[from] ssgc_lab::service_inputs::ServiceInputsError),
     /// A file, socket or process operation failed.
     #[error("{what}: {source}")]
     Io {

@@ -9,7 +9,6 @@
 //! | [`ours`] | ssgc-service with a wait strategy (the real pipeline) |
 //! | [`iox2_pair`] | baselines (a) floor and (b) event over bare iceoryx2, and their relay |
 //! | [`uds_pair`] | baseline (c) Unix socket + bincode, and its relay |
-//! | [`service_inputs`] | the service's config and calibration of a scenario |
 //! | [`samples`] | the recorded simulator steps as bus payloads |
 //! | [`peer`], [`cpu`], [`pace`] | second processes, their CPU use, absolute sleeps |
 //! | [`quiet`] | waiting for (and noticing) compilers on the shared machine |
@@ -37,7 +36,6 @@ mod peer;
 mod quiet;
 mod report;
 mod samples;
-mod service_inputs;
 mod stalls;
 mod throughput;
 mod transport;

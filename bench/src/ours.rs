@@ -15,14 +15,13 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
-use sensors_sim::scenario::Scenario;
-use ssgc_service::files::WaitStrategy;
+use sensors_sim::scenario::{Scenario, WaitStrategy};
+use ssgc_lab::service_inputs::write_service_inputs;
 
 use crate::cli::{Pattern, Strategy};
 use crate::error::BenchError;
 use crate::peer::Peer;
 use crate::samples::Step;
-use crate::service_inputs;
 use crate::transport::{Reply, Transport};
 
 /// How long the service may take to open its ports.
@@ -83,13 +82,14 @@ fn write_inputs(
 ) -> Result<(String, String), BenchError> {
     let mut scenario = scenario.clone();
     scenario.time.working_rate_hz = pattern.working_rate_hz();
-    service_inputs::write(&scenario, dir, |config| {
-        config.runtime.wait_strategy = match strategy {
-            Strategy::Event => WaitStrategy::Event,
-            Strategy::Hybrid => WaitStrategy::Hybrid,
-            Strategy::Busy => WaitStrategy::Busy,
-        };
-    })
+    scenario.service.wait_strategy = Some(match strategy {
+        Strategy::Event => WaitStrategy::Event,
+        Strategy::Hybrid => WaitStrategy::Hybrid,
+        Strategy::Busy => WaitStrategy::Busy,
+    });
+    let inputs = write_service_inputs(&scenario, "the bench's scenario", dir)?;
+    let text = |p: &Path| p.display().to_string();
+    Ok((text(&inputs.config), text(&inputs.calibration)))
 }
 
 impl Ours {

@@ -22,7 +22,8 @@ use esg_model::drift_model::HarmonicDriftModel;
 use sensors_sim::scenario::Scenario;
 use sensors_sim::simulator::{SimStep, Simulator};
 use serde::Serialize;
-use ssgc_client::inprocess;
+use ssgc_lab::inprocess;
+use ssgc_lab::service_inputs::{a_priori_calibration, service_config};
 use ssgc_service::core::estimator::Estimator;
 use ssgc_service::shell::convert::{aiding_input, esg_input};
 use ssgc_service::shell::startup::{core_start_mode, filter_tuning, prior_from_calibration};
@@ -31,7 +32,9 @@ use crate::cli::{Strategy, ThroughputArgs};
 use crate::error::BenchError;
 use crate::report::Machine;
 use crate::samples::{aiding_sample, esg_sample};
-use crate::service_inputs::{a_priori_calibration, service_config};
+
+/// The label of the a-priori calibration files.
+const LABEL: &str = "the bench's scenario";
 
 /// Steps per chunk of the split in-process run (100 000 steps ≈ 17 simulated minutes).
 pub const CHUNK: usize = 100_000;
@@ -65,8 +68,8 @@ impl Figure {
 
 /// The core of a run as the service builds it from the scenario's config and calibration.
 pub fn estimator(scenario: &Scenario) -> Result<Estimator<HarmonicDriftModel>, BenchError> {
-    let config = service_config(scenario);
-    let prior = prior_from_calibration(&a_priori_calibration(scenario));
+    let config = service_config(scenario)?;
+    let prior = prior_from_calibration(&a_priori_calibration(scenario, LABEL));
     let start = core_start_mode(config.filter.start_mode);
     let mut est = Estimator::with_model(HarmonicDriftModel, prior, start);
     est.set_tuning(filter_tuning(&config));
@@ -118,8 +121,8 @@ pub fn in_process(scenario: &Scenario, hours: f64) -> Result<Vec<Figure>, BenchE
         core_s += t.elapsed().as_secs_f64();
         left -= n as u64;
     }
-    let drive_config = service_config(&scenario);
-    let drive_calibration = a_priori_calibration(&scenario);
+    let drive_config = service_config(&scenario)?;
+    let drive_calibration = a_priori_calibration(&scenario, LABEL);
     let mut drive_scenario = scenario.clone();
     drive_scenario.time.duration_h = hours;
     let mut drives = Vec::new();

@@ -281,12 +281,33 @@ fn control_request_response_round_trip() -> Result<(), Box<dyn std::error::Error
 
 #[test]
 fn open_existing_reports_a_missing_service() -> Result<(), Box<dyn std::error::Error>> {
-    // The contract name: absent unless an ssgc-service happens to run on this machine.
-    let node = ports::node("open-existing")?;
+    // The contract name on a bus prefix of this test's own: no running service can be there.
+    let mut config = iceoryx2::config::Config::global_config().clone();
+    let prefix = format!("t{}oe_", std::process::id());
+    config.global.prefix = FileName::new(prefix.as_bytes())?;
+    ports::init_logging();
+    let node = NodeBuilder::new()
+        .name(&NodeName::new("open-existing")?)
+        .config(&config)
+        .create::<ipc::Service>()?;
     match ports::open_existing::<_, AttitudeSolution>(&node) {
         Err(OpenError::NotFound { service }) => assert_eq!(service, "ssgc/attitude"),
-        Ok(_) => eprintln!("an ssgc-service is running on this machine; skipped"),
+        Ok(_) => panic!("ssgc/attitude exists on the fresh prefix {prefix}"),
         Err(e) => return Err(e.into()),
+    }
+    // Once created (as the service does), it is found.
+    let created = ports::open::<_, AttitudeSolution>(&node)?;
+    let opened = ports::open_existing::<_, AttitudeSolution>(&node)?;
+    assert_eq!(opened.name().as_str(), "ssgc/attitude");
+    drop((opened, created, node));
+    // The prefix's management segment outlives the node; nobody else uses it.
+    if let Ok(entries) = std::fs::read_dir("/dev/shm") {
+        for entry in entries.flatten() {
+            let name = entry.file_name().to_string_lossy().into_owned();
+            if name.starts_with(&prefix) {
+                let _ = std::fs::remove_file(entry.path());
+            }
+        }
     }
     Ok(())
 }

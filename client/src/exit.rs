@@ -23,3 +23,14 @@ pub trait Failure: Display {
         FAILURE
     }
 }
+
+/// The exit code of a command's result; an error is printed first as one line `ssgc: …`.
+pub fn finish<E: Failure>(result: Result<u8, E>) -> std::process::ExitCode {
+    match result {
+        Ok(code) => std::process::ExitCode::from(code),
+        Err(e) => {
+            eprintln!("ssgc: {e}");
+            std::process::ExitCode::from(e.exit_code())
+        }
+    }
+}

@@ -111,14 +111,16 @@ pub fn attitude_json(s: &AttitudeSolution) -> Value {
     })
 }
 
-/// `2026-03-20T00:01:02.35Z` from UTC ns since the Unix epoch (hundredths of a second).
+/// `2026-03-20T00:01:02.35Z` from UTC ns since the Unix epoch (hundredths of a second,
+/// truncated).
 pub fn utc_centis(t_ns: u64) -> String {
-    let whole = ssgc_service::files::format_utc(t_ns);
-    let centis = (t_ns % 1_000_000_000) / 10_000_000;
-    match whole.strip_suffix('Z') {
-        Some(stem) => format!("{stem}.{centis:02}Z"),
-        None => whole,
-    }
+    let format = time::macros::format_description!(
+        "[year]-[month]-[day]T[hour]:[minute]:[second].[subsecond digits:2]Z"
+    );
+    time::OffsetDateTime::from_unix_timestamp_nanos(i128::from(t_ns))
+        .ok()
+        .and_then(|t| t.format(&format).ok())
+        .unwrap_or_else(|| format!("t_ns {t_ns}"))
 }
 
 #[cfg(test)]
@@ -173,5 +175,11 @@ mod tests {
             utc_centis(1_773_964_800_000_000_000 + 62_356_000_000),
             "2026-03-20T00:01:02.35Z"
         );
+        assert_eq!(utc_centis(0), "1970-01-01T00:00:00.00Z");
+        assert_eq!(
+            utc_centis(951_825_599_999_999_999),
+            "2000-02-29T11:59:59.99Z"
+        );
+        assert_eq!(utc_centis(u64::MAX), "2554-07-21T23:34:33.70Z");
     }
 }

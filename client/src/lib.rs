@@ -1,38 +1,26 @@
-//! `ssgc`: the thin command-line client of the SSGC bus, plus `up` (a demonstration with the
-//! simulator and the service as child processes) and `experiment` (a lockstep run and its
-//! evaluation). The binary (`main.rs`) only parses the command line and turns errors into one
-//! line and an exit code ([`exit`]).
+//! `ssgc`: the thin command-line client of the SSGC bus. It links the bus schema and nothing of
+//! the simulator or the service; the lab commands (`up`, `experiment`, `analyze`, `montecarlo`)
+//! are run by the `ssgc-lab` executable, and any other subcommand `name` by `ssgc-name`
+//! ([`dispatch`]). The binary (`main.rs`) only parses the command line and turns errors into
+//! one line and an exit code ([`exit`]).
 //!
 //! | module | holds |
 //! |---|---|
-//! | [`cli`] | the command line (clap) |
+//! | [`cli`] | the command line (clap) and the delegated subcommands |
+//! | [`dispatch`] | finding and running `ssgc-lab` / `ssgc-<name>` |
 //! | [`exit`] | exit codes and the `Failure` trait |
 //! | [`bus`] | the client node, latest-value topics opened only if they exist |
-//! | [`format`] | an attitude as a line or JSON |
+//! | [`format`] | an attitude as a line or JSON, UTC times |
 //! | [`heading`], [`watch`], [`status`], [`control`] | the bus commands |
 //! | [`signals`] | Ctrl-C and SIGTERM as a polled flag |
-//! | [`children`], [`launch`] | child processes: find, start, stop; service before simulator |
-//! | [`service_inputs`] | scenario → calibration file and service config |
-//! | [`up`], [`experiment`] | the two run commands |
-//! | [`columns`], [`analysis`], [`plots`] | CSV columns, the evaluation, the figures |
-//! | [`inprocess`], [`montecarlo`] | simulator + core in one process; N seeded runs, NEES and containment |
 
-pub mod analysis;
 pub mod bus;
-pub mod children;
 pub mod cli;
-pub mod columns;
 pub mod control;
+pub mod dispatch;
 pub mod exit;
-pub mod experiment;
 pub mod format;
 pub mod heading;
-pub mod inprocess;
-pub mod launch;
-pub mod montecarlo;
-pub mod plots;
-pub mod service_inputs;
 pub mod signals;
 pub mod status;
-pub mod up;
 pub mod watch;

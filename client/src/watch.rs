@@ -1,4 +1,5 @@
-//! `ssgc watch`: one line per attitude received, at most [`MAX_LINES_PER_S`] a second (the
+//! `ssgc watch [--json]`: one line per attitude received (text, or with `--json` one JSON object
+//! a line, the object of `ssgc heading --json`), at most [`MAX_LINES_PER_S`] a second (the
 //! 100 Hz stream is decimated to the latest sample), until Ctrl-C (exit 0) or until nothing has
 //! arrived for [`GONE_AFTER`] (one line, exit 2). A service whose process died (SIGKILL) is
 //! noticed sooner: after 200 ms of silence the watch cleans dead nodes and exits 2 when
@@ -11,7 +12,7 @@ use bus_schema::AttitudeSolution;
 
 use crate::bus::{client_node, remove_dead_nodes, BusError, Feed, POLL_PAUSE};
 use crate::exit;
-use crate::format::{attitude_line, utc_centis};
+use crate::format::{attitude_json, attitude_line, utc_centis};
 use crate::signals::{self, SignalError};
 
 /// Printed lines per second at most.
@@ -50,7 +51,7 @@ impl crate::exit::Failure for WatchError {
 }
 
 /// Runs `ssgc watch`; returns the exit code.
-pub fn run() -> Result<u8, WatchError> {
+pub fn run(json: bool) -> Result<u8, WatchError> {
     signals::install()?;
     let node = client_node().map_err(BusError::from)?;
     let feed = Feed::<AttitudeSolution>::open(&node)?;
@@ -85,7 +86,12 @@ pub fn run() -> Result<u8, WatchError> {
         if last_line.is_none_or(|t| t.elapsed() >= period) {
             if let Some(s) = pending.take() {
                 // A closed stdout (`ssgc watch | head`) ends the watch like Ctrl-C.
-                if writeln!(stdout, "{}  {}", utc_centis(s.t_ns), attitude_line(&s)).is_err() {
+                let written = if json {
+                    writeln!(stdout, "{}", attitude_json(&s))
+                } else {
+                    writeln!(stdout, "{}  {}", utc_centis(s.t_ns), attitude_line(&s))
+                };
+                if written.is_err() {
                     break;
                 }
                 let _ = stdout.flush();

@@ -1,6 +1,7 @@
-//! Reproduces every case of the golden vectors (`$SSGC_CONVENTION_VECTORS`, default
-//! `../shared/vectors/conventions.json` from the workspace root). Fails loudly when the file is
-//! missing or malformed: a silently skipped golden test is worse than none.
+//! Reproduces every case of the golden vectors (`$SSGC_CONVENTION_VECTORS`, default the copy
+//! in the repository, `esg-model/tests/data/conventions.json`). Fails loudly when the file is
+//! missing or malformed, the one `$SSGC_CONVENTION_VECTORS` names included: a silently skipped
+//! golden test is worse than none.
 
 use esg_model::chain::{
     body_from_case, geographic_from_body, inertial_from_geographic, pickoff_from_case,
@@ -13,13 +14,11 @@ use esg_model::triad::TriadInputs;
 use serde_json::Value;
 
 fn vectors() -> Value {
-    let path = std::env::var("SSGC_CONVENTION_VECTORS").unwrap_or_else(|_| {
-        concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../shared/vectors/conventions.json"
-        )
-        .to_string()
-    });
+    // var_os: a set but non-UTF-8 value is still that path, never the default.
+    let path = std::env::var_os("SSGC_CONVENTION_VECTORS").map_or_else(
+        || concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/conventions.json").to_string(),
+        |p| p.to_string_lossy().into_owned(),
+    );
     let text = std::fs::read_to_string(&path)
         .unwrap_or_else(|e| panic!("golden vectors {path}: cannot read: {e}"));
     let v: Value = serde_json::from_str(&text)
@@ -231,4 +230,26 @@ fn sidereal_angle_matches_erfa() {
             "case {n}: era {era} vs {we}"
         );
     }
+}
+
+#[test]
+fn an_override_naming_a_missing_file_fails_loudly() {
+    // This test executable again, one golden test only, with the override set for it alone.
+    let missing = concat!(env!("CARGO_TARGET_TMPDIR"), "/no-such-vectors.json");
+    let output = std::process::Command::new(std::env::current_exe().unwrap())
+        .args([
+            "--exact",
+            "sidereal_angle_matches_erfa",
+            "--test-threads",
+            "1",
+        ])
+        .env("SSGC_CONVENTION_VECTORS", missing)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&output.stdout) + String::from_utf8_lossy(&output.stderr);
+    assert!(!output.status.success(), "passed with {missing}: {text}");
+    assert!(
+        text.contains(&format!("golden vectors {missing}: cannot read")),
+        "{text}"
+    );
 }

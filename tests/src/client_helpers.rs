@@ -1,4 +1,4 @@
-//! Helpers of the `ssgc` client tests (`tests/tests/client.rs`): the release binaries, an
+//! Helpers of the `ssgc` client tests (`tests/tests/client.rs`): the workspace's binaries, an
 //! isolated bus per test, commands with a time limit, leftovers on the bus, and a fake service
 //! that publishes attitude and status and answers control requests in a thread of the test.
 
@@ -18,15 +18,26 @@ use iceoryx2::config::Config;
 use iceoryx2::port::update_connections::UpdateConnections as _;
 use iceoryx2::prelude::*;
 
-/// The release binary `name` (`ssgc`, `ssgc-sim`, `ssgc-service`); panics with the command
-/// that builds it when it is missing.
+/// The directory of the workspace's binaries: that of this test executable
+/// (`<target>/<profile>/deps/…`) without its `deps`, so `CARGO_TARGET_DIR` and the profile of
+/// the test run are followed.
+pub fn binary_dir() -> PathBuf {
+    let exe = std::env::current_exe().expect("the test executable's path");
+    let dir = exe.parent().expect("the test executable's directory");
+    if dir.file_name().is_some_and(|n| n == "deps") {
+        dir.parent().unwrap_or(dir).to_path_buf()
+    } else {
+        dir.to_path_buf()
+    }
+}
+
+/// The binary `name` (`ssgc`, `ssgc-lab`, `ssgc-sim`, `ssgc-service`) of this build; panics
+/// with the command that builds it when it is missing.
 pub fn release_binary(name: &str) -> PathBuf {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../target/release")
-        .join(name);
+    let path = binary_dir().join(name);
     assert!(
         path.is_file(),
-        "{} not found: build first with `cargo build --release`",
+        "{} not found: build first with `cargo build --release --workspace`",
         path.display()
     );
     path

@@ -3,13 +3,13 @@
 //! the code.
 //!
 //! ```
-//! use ssgc_client::columns::Table;
+//! use ssgc_lab::columns::Table;
 //!
 //! let table = Table::from_reader("t_s,mode,k0\n0,calibration,3.7\n1,2,3.71\n".as_bytes(), "x.csv")?;
 //! assert_eq!(table.column("t_s")?, &[0.0, 1.0]);
 //! assert_eq!(table.column("mode")?, &[1.0, 2.0]);
 //! assert!(table.column("k1N").is_err());
-//! # Ok::<(), ssgc_client::columns::TableError>(())
+//! # Ok::<(), ssgc_lab::columns::TableError>(())
 //! ```
 
 use std::path::Path;

@@ -4,10 +4,10 @@
 //!
 //! ```no_run
 //! use std::path::Path;
-//! # fn main() -> Result<(), ssgc_client::launch::LaunchError> {
-//! let node = ssgc_client::bus::client_node().unwrap();
-//! let mut service = ssgc_client::launch::start_service(&[], Some(Path::new("service.log")))?;
-//! ssgc_client::launch::wait_until_listening(&node, &mut service, ssgc_client::launch::READY_TIMEOUT)?;
+//! # fn main() -> Result<(), ssgc_lab::launch::LaunchError> {
+//! let node = ssgc_lab::bus::client_node().unwrap();
+//! let mut service = ssgc_lab::launch::start_service(&[], Some(Path::new("service.log")))?;
+//! ssgc_lab::launch::wait_until_listening(&node, &mut service, ssgc_lab::launch::READY_TIMEOUT)?;
 //! # Ok(())
 //! # }
 //! ```

@@ -7,7 +7,7 @@
 //! by bisection, which is monotone and needs no derivative.
 //!
 //! ```
-//! use ssgc_client::montecarlo::chi2::quantile;
+//! use ssgc_lab::montecarlo::chi2::quantile;
 //!
 //! assert!((quantile(0.975, 1.0) - 5.023886).abs() < 1e-5);
 //! assert!((quantile(0.025, 50.0) - 32.35736).abs() < 1e-4);

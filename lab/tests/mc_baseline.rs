@@ -1,12 +1,12 @@
 //! The accuracy baseline: a short Monte Carlo of a 6 h correction and a 6 h calibration run
 //! (`scenarios/mc-6h-*.toml`, seeds 1–10, a-priori errors drawn from the prior), whose heading
-//! RMS, NEES and ±3σ containment are compared with `client/tests/baselines/mc.json`:
+//! RMS, NEES and ±3σ containment are compared with `lab/tests/baselines/mc.json`:
 //!
 //! - a figure **worse** by more than 10 % fails (the filter got worse);
 //! - a figure **better** by more than 25 % fails too: an improvement that large must be
 //!   recorded, by regenerating the baseline in the same commit:
 //!
-//!   `SSGC_UPDATE_BASELINE=1 cargo test --release -p ssgc-client --test mc_baseline`
+//!   `SSGC_UPDATE_BASELINE=1 cargo test --release -p ssgc-lab --test mc_baseline`
 //!
 //! "Worse" is larger for the RMS, smaller for a share inside bounds, and farther from 1 for a
 //! NEES per dof (|x − 1| grown by more than 10 % of the baseline value). The runs depend on the
@@ -16,7 +16,7 @@
 use std::path::PathBuf;
 
 use sensors_sim::scenario::Scenario;
-use ssgc_client::montecarlo::{simulate, InitialErrors, MonteCarlo, Options};
+use ssgc_lab::montecarlo::{simulate, InitialErrors, MonteCarlo, Options};
 
 const RUNS: u64 = 10;
 const WORSE: f64 = 0.10;
@@ -148,7 +148,7 @@ fn accuracy_stays_at_the_baseline() {
     }
     let path = baseline_path();
     let doc = serde_json::json!({
-        "regenerate": "SSGC_UPDATE_BASELINE=1 cargo test --release -p ssgc-client --test mc_baseline",
+        "regenerate": "SSGC_UPDATE_BASELINE=1 cargo test --release -p ssgc-lab --test mc_baseline",
         "options": "seeds 1-10, a-priori errors drawn from the prior, 60 s grid, evaluated from 1 h",
         "scenarios": measured,
     });
@@ -161,7 +161,7 @@ fn accuracy_stays_at_the_baseline() {
         eprintln!("baseline written to {}", path.display());
         return;
     }
-    let text = std::fs::read_to_string(&path).expect("client/tests/baselines/mc.json");
+    let text = std::fs::read_to_string(&path).expect("lab/tests/baselines/mc.json");
     let baseline: serde_json::Value = serde_json::from_str(&text).expect("baseline JSON");
     let mut failures = Vec::new();
     for (key, file, figs) in judged {

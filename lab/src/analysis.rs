@@ -12,7 +12,7 @@
 //!   impossible band).
 //!
 //! ```
-//! use ssgc_client::analysis::{settled_since, trailing_mean};
+//! use ssgc_lab::analysis::{settled_since, trailing_mean};
 //!
 //! let t = [0.0, 1.0, 2.0, 3.0];
 //! assert_eq!(trailing_mean(&t, &[4.0, 2.0, 0.0, 0.0], 1.5), vec![4.0, 3.0, 1.0, 0.0]);

@@ -8,11 +8,11 @@
 //!
 //! ```no_run
 //! use std::time::Duration;
-//! use ssgc_client::children::{locate, Child};
-//! # fn main() -> Result<(), ssgc_client::children::ChildError> {
+//! use ssgc_lab::children::{locate, Child};
+//! # fn main() -> Result<(), ssgc_lab::children::ChildError> {
 //! let service = locate("ssgc-service")?;
 //! let mut child = Child::spawn("ssgc-service", &service, &["--config".into(), "s.toml".into()], None)?;
-//! ssgc_client::children::stop_all(&mut [&mut child], Duration::from_secs(2));
+//! ssgc_lab::children::stop_all(&mut [&mut child], Duration::from_secs(2));
 //! # Ok(())
 //! # }
 //! ```
@@ -68,23 +68,10 @@ impl crate::exit::Failure for ChildError {}
 
 /// The executable `name`: next to the current executable, else the first on `PATH`.
 pub fn locate(name: &str) -> Result<PathBuf, ChildError> {
-    let beside = std::env::current_exe()
-        .ok()
-        .and_then(|exe| exe.parent().map(Path::to_path_buf))
-        .unwrap_or_default();
-    let candidate = beside.join(name);
-    if candidate.is_file() {
-        return Ok(candidate);
-    }
-    std::env::var_os("PATH")
-        .iter()
-        .flat_map(std::env::split_paths)
-        .map(|dir| dir.join(name))
-        .find(|path| path.is_file())
-        .ok_or_else(|| ChildError::NotFound {
-            name: name.to_owned(),
-            beside,
-        })
+    ssgc_client::dispatch::locate(name).map_err(|e| ChildError::NotFound {
+        name: e.name,
+        beside: e.beside,
+    })
 }
 
 /// A running (or exited) child process.

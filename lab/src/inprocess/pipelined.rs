@@ -6,7 +6,7 @@
 //!
 //! ```
 //! use sensors_sim::scenario::Scenario;
-//! use ssgc_client::inprocess::pipelined;
+//! use ssgc_lab::inprocess::pipelined;
 //!
 //! let text = r#"
 //! [time]

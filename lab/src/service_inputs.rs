@@ -11,7 +11,7 @@
 //!
 //! ```
 //! use sensors_sim::scenario::Scenario;
-//! use ssgc_client::service_inputs::service_config;
+//! use ssgc_lab::service_inputs::service_config;
 //! use ssgc_service::files::StartMode;
 //!
 //! let text = include_str!("../../scenarios/default.toml");

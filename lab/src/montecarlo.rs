@@ -23,7 +23,7 @@
 //! ([`ensemble::Ensemble`]), so the results do not depend on the thread count (a test checks).
 //!
 //! ```no_run
-//! use ssgc_client::montecarlo::{simulate, InitialErrors, Options};
+//! use ssgc_lab::montecarlo::{simulate, InitialErrors, Options};
 //! use sensors_sim::scenario::Scenario;
 //!
 //! let scenario = Scenario::load("scenarios/mc-6h-correction.toml").unwrap();
