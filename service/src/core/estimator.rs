@@ -83,11 +83,13 @@ impl Default for Prior {
     }
 }
 
-/// How the run starts.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+/// How the run starts (also the config file's `filter.start_mode`, spelt in lower case).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum StartMode {
     /// Calibration when the first aiding carries a reference heading, correction when it
     /// carries a coarse heading.
+    #[default]
     Auto,
     /// Calibration only (waits for a reference heading).
     Calibration,

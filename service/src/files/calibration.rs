@@ -45,7 +45,12 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use super::toml_error::one_line_toml_error;
+use esg_model::drift_model::COEFF_NAMES;
+use ssgc_config::check::{finite, non_negative, Invalid};
+use ssgc_config::one_line_toml_error;
+use time::format_description::well_known::Rfc3339;
+use time::OffsetDateTime;
+
 use super::write_atomically;
 
 /// The only `format_version` this build reads and writes.
@@ -77,9 +82,7 @@ pub struct DriftCoefficients {
 
 impl DriftCoefficients {
     /// The key names, in the order of [`to_array`](Self::to_array).
-    pub const NAMES: [&'static str; 12] = [
-        "k0", "k1N", "k2", "k3N", "k4", "k5N", "mu12", "mu23", "mu31", "nu12", "nu23", "nu31",
-    ];
+    pub const NAMES: [&'static str; 12] = COEFF_NAMES;
 
     /// From the fixed order k0 k1N k2 k3N k4 k5N μ12 μ23 μ31 ν12 ν23 ν31 (the filter's state).
     pub fn from_array(k: [f64; 12]) -> DriftCoefficients {
@@ -299,55 +302,33 @@ impl Calibration {
             indexed("misalignment_sigma_rad", self.misalignment_sigma_rad),
             indexed("c_enh_sigma_deg_h", self.c_enh_sigma_deg_h),
         ];
-        let invalid = |key: String, reason: String| CalibrationError::Invalid {
+        let checked = values
+            .concat()
+            .into_iter()
+            .try_for_each(|(key, value)| finite(&key, value))
+            .and_then(|()| {
+                sigmas
+                    .concat()
+                    .into_iter()
+                    .try_for_each(|(key, sigma)| non_negative(&key, sigma))
+            });
+        checked.map_err(|Invalid { key, reason }| CalibrationError::Invalid {
             file: file.to_string(),
             key,
             reason,
-        };
-        for (key, value) in values.concat() {
-            if !value.is_finite() {
-                return Err(invalid(key, format!("must be finite (got {value})")));
-            }
-        }
-        for (key, sigma) in sigmas.concat() {
-            if !(sigma >= 0.0 && sigma.is_finite()) {
-                return Err(invalid(
-                    key,
-                    format!("a σ must be ≥ 0 and finite (got {sigma})"),
-                ));
-            }
-        }
-        Ok(())
+        })
     }
 }
 
 /// RFC 3339 UTC, whole seconds, from UTC ns since the Unix epoch (the bus's `t_ns`): the
 /// service takes the time from its samples, never from a clock.
 pub fn format_utc(unix_ns: u64) -> String {
-    let seconds = unix_ns / 1_000_000_000;
-    let (days, second_of_day) = (seconds / 86_400, seconds % 86_400);
-    let (year, month, day) = civil_from_days(days);
-    format!(
-        "{year:04}-{month:02}-{day:02}T{:02}:{:02}:{:02}Z",
-        second_of_day / 3600,
-        second_of_day / 60 % 60,
-        second_of_day % 60
-    )
-}
-
-/// Gregorian date of a day count since 1970-01-01 (H. Hinnant's `civil_from_days`).
-fn civil_from_days(days: u64) -> (u64, u64, u64) {
-    let z = days + 719_468;
-    let era = z / 146_097;
-    let day_of_era = z % 146_097;
-    let year_of_era =
-        (day_of_era - day_of_era / 1460 + day_of_era / 36_524 - day_of_era / 146_096) / 365;
-    let day_of_year = day_of_era - (365 * year_of_era + year_of_era / 4 - year_of_era / 100);
-    let mp = (5 * day_of_year + 2) / 153;
-    let day = day_of_year - (153 * mp + 2) / 5 + 1;
-    let month = if mp < 10 { mp + 3 } else { mp - 9 };
-    let year = year_of_era + era * 400 + u64::from(month <= 2);
-    (year, month, day)
+    let seconds = (unix_ns / 1_000_000_000) as i64;
+    // Every u64 of ns is within the years 1970…2554, which the format holds.
+    OffsetDateTime::from_unix_timestamp(seconds)
+        .ok()
+        .and_then(|t| t.format(&Rfc3339).ok())
+        .unwrap_or_else(|| format!("@{seconds}"))
 }
 
 #[cfg(test)]
@@ -507,5 +488,46 @@ mod tests {
             format_utc(4_107_542_399_000_000_000),
             "2100-02-28T23:59:59Z"
         );
+        assert_eq!(
+            format_utc(1_704_067_199_500_000_000),
+            "2023-12-31T23:59:59Z"
+        );
+        assert_eq!(format_utc(u64::MAX), "2554-07-21T23:34:33Z");
+    }
+
+    /// The civil-date algorithm `format_utc` used before the `time` crate (H. Hinnant's
+    /// `civil_from_days`), kept as the oracle that the text is unchanged.
+    fn hinnant_format_utc(unix_ns: u64) -> String {
+        let seconds = unix_ns / 1_000_000_000;
+        let (days, second_of_day) = (seconds / 86_400, seconds % 86_400);
+        let z = days + 719_468;
+        let era = z / 146_097;
+        let day_of_era = z % 146_097;
+        let year_of_era =
+            (day_of_era - day_of_era / 1460 + day_of_era / 36_524 - day_of_era / 146_096) / 365;
+        let day_of_year = day_of_era - (365 * year_of_era + year_of_era / 4 - year_of_era / 100);
+        let mp = (5 * day_of_year + 2) / 153;
+        let day = day_of_year - (153 * mp + 2) / 5 + 1;
+        let month = if mp < 10 { mp + 3 } else { mp - 9 };
+        let year = year_of_era + era * 400 + u64::from(month <= 2);
+        format!(
+            "{year:04}-{month:02}-{day:02}T{:02}:{:02}:{:02}Z",
+            second_of_day / 3600,
+            second_of_day / 60 % 60,
+            second_of_day % 60
+        )
+    }
+
+    #[test]
+    fn utc_text_is_that_of_the_civil_date_algorithm() {
+        // 200 000 instants through the whole u64 range of ns (about a day apart), plus every day's last second of
+        // the leap-year boundaries of 2000 and 2100.
+        let stride = u64::MAX / 199_999;
+        let sweep = (0..200_000u64).map_while(|i| i.checked_mul(stride));
+        let boundaries =
+            [951_782_399u64, 951_868_799, 4_107_542_399, 4_107_628_799].map(|s| s * 1_000_000_000);
+        for ns in sweep.chain(boundaries).chain([u64::MAX]) {
+            assert_eq!(format_utc(ns), hinnant_format_utc(ns), "{ns}");
+        }
     }
 }

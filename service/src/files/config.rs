@@ -49,8 +49,16 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use super::toml_error::one_line_toml_error;
+use ssgc_config::check::{
+    invalid, non_negative, period_ns, positive, working_and_measurement_rates, Check, Invalid,
+};
+use ssgc_config::one_line_toml_error;
+
 use super::write_atomically;
+/// The mode the service enters after INIT (`filter.start_mode`: `"auto"`, `"calibration"`,
+/// `"correction"`).
+pub use crate::core::estimator::StartMode;
+pub use ssgc_config::WaitStrategy;
 
 /// Label of a config that did not come from a file.
 const UNNAMED: &str = "config";
@@ -107,17 +115,6 @@ impl Default for NoiseModel {
     }
 }
 
-/// The mode the service enters after INIT.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum StartMode {
-    /// Calibration when the first aiding message has a valid reference heading, else correction.
-    #[default]
-    Auto,
-    Calibration,
-    Correction,
-}
-
 /// `[filter]`: modes, gating and process noise.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -166,21 +163,6 @@ impl Default for FilterConfig {
             c_enh_random_walk_deg_h_per_sqrt_h: 0.0,
         }
     }
-}
-
-/// How the service waits for samples.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum WaitStrategy {
-    /// Sleep on iceoryx2 events: no CPU when idle.
-    #[default]
-    Event,
-    /// Sleep until shortly before the next sample is due (the working rate is known), warm
-    /// the core's caches, poll a bounded window, else wait for the event: near the busy
-    /// strategy's latency for a few per cent of a core at 100 Hz (BENCHMARKS.md).
-    Hybrid,
-    /// Poll continuously: lowest latency, one core busy.
-    Busy,
 }
 
 /// `[runtime]`: the process shell (deadlines, waiting, publishing, checkpoints).
@@ -262,7 +244,7 @@ impl ServiceConfig {
         let path = path.as_ref();
         let file = path.display().to_string();
         self.validate()
-            .map_err(|(key, reason)| ConfigError::Invalid {
+            .map_err(|Invalid { key, reason }| ConfigError::Invalid {
                 file: file.clone(),
                 key,
                 reason,
@@ -287,7 +269,7 @@ impl ServiceConfig {
         })?;
         config
             .validate()
-            .map_err(|(key, reason)| ConfigError::Invalid {
+            .map_err(|Invalid { key, reason }| ConfigError::Invalid {
                 file: file.to_string(),
                 key,
                 reason,
@@ -295,25 +277,13 @@ impl ServiceConfig {
         Ok(config)
     }
 
-    /// The checks of the module table; `Err((key, reason))`.
-    fn validate(&self) -> Result<(), (String, String)> {
+    /// The checks of the module table.
+    fn validate(&self) -> Check {
         let rates = &self.rates;
-        positive("rates.working_rate_hz", rates.working_rate_hz)?;
-        positive("rates.measurement_rate_hz", rates.measurement_rate_hz)?;
-        whole_ns("rates.working_rate_hz", rates.working_rate_hz)?;
-        whole_ns("rates.measurement_rate_hz", rates.measurement_rate_hz)?;
-        if !self
-            .measurement_period_ns()
-            .is_multiple_of(self.working_period_ns())
-        {
-            return Err(invalid(
-                "rates.measurement_rate_hz",
-                format!(
-                    "must divide the working rate {} Hz into a whole number of steps (got {})",
-                    rates.working_rate_hz, rates.measurement_rate_hz
-                ),
-            ));
-        }
+        working_and_measurement_rates(
+            ("rates.working_rate_hz", rates.working_rate_hz),
+            ("rates.measurement_rate_hz", rates.measurement_rate_hz),
+        )?;
 
         let noise = &self.noise;
         non_negative("noise.pickoff_noise_arcsec", noise.pickoff_noise_arcsec)?;
@@ -477,46 +447,6 @@ impl ServiceConfig {
     /// The time one working step may take.
     pub fn step_budget_ns(&self) -> u64 {
         (self.runtime.step_budget_fraction * self.working_period_ns() as f64).round() as u64
-    }
-}
-
-fn period_ns(rate_hz: f64) -> u64 {
-    (1e9 / rate_hz).round() as u64
-}
-
-fn invalid(key: &str, reason: String) -> (String, String) {
-    (key.to_string(), reason)
-}
-
-fn positive(key: &str, value: f64) -> Result<(), (String, String)> {
-    if value > 0.0 && value.is_finite() {
-        Ok(())
-    } else {
-        Err(invalid(key, format!("must be > 0 (got {value})")))
-    }
-}
-
-fn non_negative(key: &str, value: f64) -> Result<(), (String, String)> {
-    if value >= 0.0 && value.is_finite() {
-        Ok(())
-    } else {
-        Err(invalid(
-            key,
-            format!("must be ≥ 0 and finite (got {value})"),
-        ))
-    }
-}
-
-/// Timestamps are integer ns, so a period must be one too (100 Hz is, 3 Hz is not).
-fn whole_ns(key: &str, rate_hz: f64) -> Result<(), (String, String)> {
-    let period = 1e9 / rate_hz;
-    if period >= 1.0 && (period - period.round()).abs() <= 1e-9 * period {
-        Ok(())
-    } else {
-        Err(invalid(
-            key,
-            format!("period 1/{rate_hz} s is not a whole number of nanoseconds"),
-        ))
     }
 }
 

@@ -17,7 +17,6 @@
 mod calibration;
 pub mod checkpoint;
 mod config;
-mod toml_error;
 
 pub use calibration::{
     format_utc, Calibration, CalibrationError, DriftCoefficients, Estimate, FORMAT_VERSION,

@@ -19,7 +19,6 @@ use crate::core::estimator::{EstimateSnapshot, FilterTuning, Prior, StartMode};
 use crate::files::checkpoint::{Checkpoint, CheckpointError};
 use crate::files::{
     format_utc, Calibration, CalibrationError, ConfigError, Estimate, ServiceConfig,
-    StartMode as ConfigStartMode,
 };
 use crate::shell::cli::Cli;
 use esg_model::earth::{ARCMIN, ARCSEC};
@@ -105,13 +104,9 @@ fn read_checkpoint(path: &std::path::Path) -> Option<Checkpoint> {
     }
 }
 
-/// `filter.start_mode` as the core's [`StartMode`].
-pub fn core_start_mode(mode: ConfigStartMode) -> StartMode {
-    match mode {
-        ConfigStartMode::Auto => StartMode::Auto,
-        ConfigStartMode::Calibration => StartMode::Calibration,
-        ConfigStartMode::Correction => StartMode::Correction,
-    }
+/// `filter.start_mode`, which is the core's [`StartMode`].
+pub fn core_start_mode(mode: StartMode) -> StartMode {
+    mode
 }
 
 /// The core's filter tuning of the config's `[noise]` and `[filter]` (units of the key names

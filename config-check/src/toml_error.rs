@@ -2,15 +2,29 @@
 //!
 //! `toml`'s own error is a multi-line snippet that shows the line but names only the last key
 //! ("missing field `lat_deg`"); a process must print one line such as
-//! "missing key `site.lat_deg`". The simulator's scenario parser holds a copy of these functions
-//! (`sensors-sim/src/scenario.rs`): the two crates share no utility crate. Keep them equal.
+//! "missing key `site.lat_deg`".
+//!
+//! ```
+//! use ssgc_config::one_line_toml_error;
+//!
+//! #[derive(serde::Deserialize)]
+//! #[allow(dead_code)]
+//! struct Site { lat_deg: f64 }
+//! #[derive(serde::Deserialize)]
+//! #[allow(dead_code)]
+//! struct File { site: Site }
+//!
+//! let text = "[site]\nlon_deg = 30\n";
+//! let error = toml::from_str::<File>(text).err().unwrap();
+//! assert_eq!(one_line_toml_error(text, &error), "missing key `site.lat_deg`");
+//! ```
 
 use std::ops::Range;
 
 /// Condenses a `toml` error (a multi-line snippet without the key) into one line naming the
 /// key path, e.g. "missing key `site.lat_deg`". The path is found by matching the error's span
 /// against the spans of the parsed document.
-pub(crate) fn one_line_toml_error(text: &str, error: &toml::de::Error) -> String {
+pub fn one_line_toml_error(text: &str, error: &toml::de::Error) -> String {
     let message = error
         .message()
         .split_whitespace()
