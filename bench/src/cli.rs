@@ -188,28 +188,4 @@ impl FromStr for Pattern {
 }
 
 /// A wait strategy of ssgc-service (`runtime.wait_strategy`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum Strategy {
-    Event,
-    Hybrid,
-    Busy,
-}
-
-impl Strategy {
-    pub fn name(self) -> &'static str {
-        match self {
-            Strategy::Event => "event",
-            Strategy::Hybrid => "hybrid",
-            Strategy::Busy => "busy",
-        }
-    }
-}
-
-impl FromStr for Strategy {
-    type Err = String;
-
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        <Strategy as clap::ValueEnum>::from_str(s, false)
-            .map_err(|_| format!("`{s}` is not a wait strategy (event, hybrid, busy)"))
-    }
-}
+pub use ssgc_service::files::WaitStrategy as Strategy;

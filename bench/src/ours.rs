@@ -16,7 +16,6 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use sensors_sim::scenario::Scenario;
-use ssgc_service::files::WaitStrategy;
 
 use crate::cli::{Pattern, Strategy};
 use crate::error::BenchError;
@@ -84,11 +83,7 @@ fn write_inputs(
     let mut scenario = scenario.clone();
     scenario.time.working_rate_hz = pattern.working_rate_hz();
     service_inputs::write(&scenario, dir, |config| {
-        config.runtime.wait_strategy = match strategy {
-            Strategy::Event => WaitStrategy::Event,
-            Strategy::Hybrid => WaitStrategy::Hybrid,
-            Strategy::Busy => WaitStrategy::Busy,
-        };
+        config.runtime.wait_strategy = strategy;
     })
 }
 

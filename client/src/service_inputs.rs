@@ -83,11 +83,7 @@ pub fn service_config(scenario: &Scenario) -> Result<ServiceConfig, ConfigError>
         .switch_to_correction_at_h
         .map(|h| h * 3600.0);
     if let Some(wait) = scenario.service.wait_strategy {
-        config.runtime.wait_strategy = match wait {
-            scenario::WaitStrategy::Event => WaitStrategy::Event,
-            scenario::WaitStrategy::Hybrid => WaitStrategy::Hybrid,
-            scenario::WaitStrategy::Busy => WaitStrategy::Busy,
-        };
+        config.runtime.wait_strategy = wait;
     }
     Ok(config)
 }

@@ -9,9 +9,7 @@ use nalgebra::{Matrix3, Vector3};
 pub const N_COEFFS: usize = 12;
 
 /// Coefficient names, in the order of the state vector (18) and of every array here.
-pub const COEFF_NAMES: [&str; N_COEFFS] = [
-    "k0", "k1N", "k2", "k3N", "k4", "k5N", "mu12", "mu23", "mu31", "nu12", "nu23", "nu31",
-];
+pub const COEFF_NAMES: [&str; N_COEFFS] = crate::names::part(&crate::names::PARAMETER_NAMES, 0);
 
 /// The paper's true coefficients of its simulation, deg/h.
 pub const PAPER_COEFFS_DEG_H: [f64; N_COEFFS] =

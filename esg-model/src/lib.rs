@@ -14,6 +14,7 @@ pub mod drift_model;
 pub mod earth;
 pub mod frames;
 pub mod gyro;
+pub mod names;
 pub mod triad;
 
 pub use drift_model::{DriftModel, HarmonicDriftModel, COEFF_NAMES, N_COEFFS};

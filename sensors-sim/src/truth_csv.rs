@@ -39,41 +39,28 @@
 
 use std::io::Write;
 
+use esg_model::names::{join, PARAMETER_NAMES};
+
 use crate::truth::TruthEpoch;
 
 /// Number of truth.csv columns.
 pub const TRUTH_CSV_LEN: usize = 27;
 
 /// The column names, in the order written.
-pub const TRUTH_CSV_COLUMNS: [&str; TRUTH_CSV_LEN] = [
-    "t_s",
-    "heading_rad",
-    "pitch_rad",
-    "roll_rad",
-    "lat_rad",
-    "lon_rad",
-    "h1_x",
-    "h1_y",
-    "h1_z",
-    "k0",
-    "k1N",
-    "k2",
-    "k3N",
-    "k4",
-    "k5N",
-    "mu12",
-    "mu23",
-    "mu31",
-    "nu12",
-    "nu23",
-    "nu31",
-    "delta1",
-    "delta2",
-    "delta3",
-    "c_e",
-    "c_n",
-    "c_h",
-];
+pub const TRUTH_CSV_COLUMNS: [&str; TRUTH_CSV_LEN] = join(&[
+    &[
+        "t_s",
+        "heading_rad",
+        "pitch_rad",
+        "roll_rad",
+        "lat_rad",
+        "lon_rad",
+        "h1_x",
+        "h1_y",
+        "h1_z",
+    ],
+    &PARAMETER_NAMES,
+]);
 
 /// The values of one row, in the order of [`TRUTH_CSV_COLUMNS`].
 pub fn truth_csv_record(epoch: &TruthEpoch) -> [f64; TRUTH_CSV_LEN] {

@@ -1,5 +1,6 @@
 //! The 20-state error vector of (18): estimate minus truth, named indices.
 
+use esg_model::names::{join, PARAMETER_NAMES};
 use nalgebra::{SMatrix, SVector};
 
 /// State dimension.
@@ -22,8 +23,19 @@ pub type StateMatrix = SMatrix<f64, N, N>;
 /// A row over the state (one measurement or one output).
 pub type StateRow = nalgebra::SMatrix<f64, 1, N>;
 
-/// Names of the states, for logs and reports.
-pub const STATE_NAMES: [&str; N] = [
-    "dh1", "dh3", "k0", "k1N", "k2", "k3N", "k4", "k5N", "mu12", "mu23", "mu31", "nu12", "nu23",
-    "nu31", "delta1", "delta2", "delta3", "c_e", "c_n", "c_h",
-];
+/// Names of the states, for logs and reports: Δh1, Δh3, then the model parameters.
+pub const STATE_NAMES: [&str; N] = join(&[&["dh1", "dh3"], &PARAMETER_NAMES]);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_follow_the_indices() {
+        assert_eq!(STATE_NAMES[K0], "k0");
+        assert_eq!(STATE_NAMES[DELTA], "delta1");
+        assert_eq!(STATE_NAMES[C_ENH + 2], "c_h");
+        // The bus schema spells the coefficients for the thin client, which links no model.
+        assert_eq!(bus_schema::COEFFICIENT_NAMES, esg_model::COEFF_NAMES);
+    }
+}

@@ -28,58 +28,24 @@ use std::fs::File;
 use std::path::{Path, PathBuf};
 
 use crate::core::estimator::EstimateSnapshot;
+use esg_model::names::{join, PARAMETER_NAMES};
 
 /// Column names, in the order written.
-pub const COLUMNS: [&str; 48] = [
-    "t_s",
-    "t_ns",
-    "mode",
-    "heading_rad",
-    "heading_sigma_rad",
-    "h1_x",
-    "h1_y",
-    "h1_z",
-    "k0",
-    "k1N",
-    "k2",
-    "k3N",
-    "k4",
-    "k5N",
-    "mu12",
-    "mu23",
-    "mu31",
-    "nu12",
-    "nu23",
-    "nu31",
-    "delta1",
-    "delta2",
-    "delta3",
-    "c_e",
-    "c_n",
-    "c_h",
-    "sigma_k0",
-    "sigma_k1N",
-    "sigma_k2",
-    "sigma_k3N",
-    "sigma_k4",
-    "sigma_k5N",
-    "sigma_mu12",
-    "sigma_mu23",
-    "sigma_mu31",
-    "sigma_nu12",
-    "sigma_nu23",
-    "sigma_nu31",
-    "sigma_delta1",
-    "sigma_delta2",
-    "sigma_delta3",
-    "sigma_c_e",
-    "sigma_c_n",
-    "sigma_c_h",
-    "z1",
-    "z2",
-    "nis",
-    "degraded",
-];
+pub const COLUMNS: [&str; 48] = join(&[
+    &[
+        "t_s",
+        "t_ns",
+        "mode",
+        "heading_rad",
+        "heading_sigma_rad",
+        "h1_x",
+        "h1_y",
+        "h1_z",
+    ],
+    &PARAMETER_NAMES,
+    &esg_model::parameter_names!("sigma_"),
+    &["z1", "z2", "nis", "degraded"],
+]);
 
 /// How often buffered rows are flushed, monotonic ns.
 pub const FLUSH_INTERVAL_NS: u64 = 10_000_000_000;

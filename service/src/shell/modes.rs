@@ -114,11 +114,7 @@ pub fn name(mode: Mode) -> &'static str {
 
 /// The bus `Mode` of a core mode.
 pub fn bus_mode(mode: Mode) -> bus_schema::Mode {
-    match mode {
-        Mode::Init => bus_schema::Mode::Init,
-        Mode::Calibration => bus_schema::Mode::Calibration,
-        Mode::Correction => bus_schema::Mode::Correction,
-    }
+    mode.into()
 }
 
 #[cfg(test)]

@@ -18,11 +18,14 @@
 use serde::{Deserialize, Serialize};
 
 use super::{
-    chi2_threshold, Covariance, DriftModel, Estimate, Estimator, FilterCounters, FilterTuning,
-    HeldReference, Mode, Prior, StartMode, UpdateRecord, N,
+    AidingInHand, DriftModel, Estimator, FilterCounters, FilterState, FilterTuning, HeadingTrack,
+    HeldReference, Mode, PendingCommands, Prior, StartMode, StepClock, UpdateBook, UpdateRecord,
 };
 use crate::core::ekf::CovarianceState;
+use crate::core::ekf::{chi2_threshold, Covariance};
 use crate::core::inputs::{AidingInput, Position};
+use crate::core::model::Estimate;
+use crate::core::state::N;
 use esg_model::drift_model::N_COEFFS;
 use esg_model::frames::{Dcm, Vec3};
 use nalgebra::{Matrix3, SMatrix};
@@ -117,41 +120,41 @@ impl<M: DriftModel> Estimator<M> {
     /// The full state (checkpoints).
     pub fn export_state(&self) -> EstimatorState {
         let mut int = [0.0; 9];
-        int.copy_from_slice(self.int.m.as_slice());
+        int.copy_from_slice(self.filter.int.m.as_slice());
         EstimatorState {
             mode: self.mode,
             start_mode: self.start_mode,
             prior: self.prior,
             tuning: self.tuning,
-            h1: self.est.h1.to_array(),
-            coefficients: self.est.coefficients,
-            misalignment: self.est.misalignment,
-            c_enh: self.est.c_enh,
-            covariance: self.cov.export_state(),
+            h1: self.filter.est.h1.to_array(),
+            coefficients: self.filter.est.coefficients,
+            misalignment: self.filter.est.misalignment,
+            c_enh: self.filter.est.c_enh,
+            covariance: self.filter.cov.export_state(),
             int,
-            f_rows: self.f_rows.as_slice().to_vec(),
-            omega: self.omega.to_array(),
-            last_t_ns: self.last_t_ns,
-            position: self.position,
-            reference: self.reference.map(|r| HeldReferenceState {
+            f_rows: self.filter.f_rows.as_slice().to_vec(),
+            omega: self.filter.omega.to_array(),
+            last_t_ns: self.clock.last_t_ns,
+            position: self.aiding.position,
+            reference: self.aiding.reference.map(|r| HeldReferenceState {
                 heading: r.heading,
                 sigma: r.sigma,
                 own_at_fix: r.own_at_fix,
                 t_ns: r.t_ns,
             }),
-            fresh_reference: self.fresh_reference,
-            coarse: self.coarse,
-            pending_aiding: self.pending_aiding,
-            pending_mode: self.pending_mode,
-            pending_reset: self.pending_reset,
-            own_heading: self.own_heading,
-            own_heading_t_ns: self.own_heading_t_ns,
-            mean_heading: self.mean_heading,
-            step_dt: self.step_dt,
-            consecutive_gated: self.consecutive_gated,
-            last_update: self.last_update,
-            counters: self.counters,
-            measurement_period_ns: self.measurement_period_ns,
+            fresh_reference: self.aiding.fresh_reference,
+            coarse: self.aiding.coarse,
+            pending_aiding: self.aiding.pending_aiding,
+            pending_mode: self.commands.pending_mode,
+            pending_reset: self.commands.pending_reset,
+            own_heading: self.track.own_heading,
+            own_heading_t_ns: self.track.own_heading_t_ns,
+            mean_heading: self.track.mean_heading,
+            step_dt: self.clock.step_dt,
+            consecutive_gated: self.book.consecutive_gated,
+            last_update: self.book.last_update,
+            counters: self.book.counters,
+            measurement_period_ns: self.clock.measurement_period_ns,
         }
     }
 
@@ -185,41 +188,53 @@ impl<M: DriftModel> Estimator<M> {
                 chi2_threshold(1, tuning.gate_probability),
                 chi2_threshold(2, tuning.gate_probability),
             ],
-            est: Estimate {
-                h1: Vec3::from_array(state.h1),
-                coefficients: state.coefficients,
-                misalignment: state.misalignment,
-                c_enh: state.c_enh,
+            filter: FilterState {
+                est: Estimate {
+                    h1: Vec3::from_array(state.h1),
+                    coefficients: state.coefficients,
+                    misalignment: state.misalignment,
+                    c_enh: state.c_enh,
+                },
+                cov,
+                int: Dcm::from_matrix(Matrix3::from_column_slice(&state.int)),
+                f_rows: SMatrix::from_column_slice(&state.f_rows),
+                omega: Vec3::from_array(state.omega),
             },
-            cov,
-            int: Dcm::from_matrix(Matrix3::from_column_slice(&state.int)),
-            f_rows: SMatrix::from_column_slice(&state.f_rows),
-            last_t_ns: state.last_t_ns,
-            omega: Vec3::from_array(state.omega),
-            position: state.position,
-            reference: state.reference.map(|r| HeldReference {
-                heading: r.heading,
-                sigma: r.sigma,
-                own_at_fix: r.own_at_fix,
-                t_ns: r.t_ns,
-            }),
-            fresh_reference: state.fresh_reference,
-            coarse: state.coarse,
-            pending_aiding: state.pending_aiding,
-            pending_mode: state.pending_mode,
-            pending_reset: state.pending_reset,
-            own_heading: state.own_heading,
-            own_heading_t_ns: state.own_heading_t_ns,
-            mean_heading: state.mean_heading,
-            step_dt: state.step_dt,
-            consecutive_gated: state.consecutive_gated,
-            recovered_now: false,
-            considering,
-            geometry: None,
-            heading_noise: Default::default(),
-            last_update: state.last_update,
-            counters: state.counters,
-            measurement_period_ns: state.measurement_period_ns.max(1),
+            clock: StepClock {
+                last_t_ns: state.last_t_ns,
+                step_dt: state.step_dt,
+                measurement_period_ns: state.measurement_period_ns.max(1),
+            },
+            aiding: AidingInHand {
+                position: state.position,
+                reference: state.reference.map(|r| HeldReference {
+                    heading: r.heading,
+                    sigma: r.sigma,
+                    own_at_fix: r.own_at_fix,
+                    t_ns: r.t_ns,
+                }),
+                fresh_reference: state.fresh_reference,
+                coarse: state.coarse,
+                pending_aiding: state.pending_aiding,
+            },
+            commands: PendingCommands {
+                pending_mode: state.pending_mode,
+                pending_reset: state.pending_reset,
+            },
+            track: HeadingTrack {
+                own_heading: state.own_heading,
+                own_heading_t_ns: state.own_heading_t_ns,
+                mean_heading: state.mean_heading,
+                heading_noise: Default::default(),
+                geometry: None,
+            },
+            book: UpdateBook {
+                consecutive_gated: state.consecutive_gated,
+                recovered_now: false,
+                considering,
+                last_update: state.last_update,
+                counters: state.counters,
+            },
             slow: Default::default(),
         })
     }

@@ -1,0 +1,168 @@
+//! The heading of a working step: the own heading by the fixed point of §4 (10)–(11), refused
+//! on another branch, degraded where the triad carries no azimuth; the heading that maps the
+//! drift (9) in the mode's attitude source; the heading σ.
+
+use super::{DriftModel, Estimator, HeadingNoise, Mode, SigmaDeferred, StepError, StepOutput};
+use crate::core::model::{heading_sensitivity_in, Epoch, EpochFrames, HeadingSensitivity};
+use esg_model::earth::{wrap_pi, wrap_two_pi};
+use esg_model::triad::Turn;
+
+/// Time constant of the mean heading that maps the drift in an ill-conditioned stretch, s:
+/// long against the yaw of the sea, short against a turn.
+const MEAN_HEADING_TAU_S: f64 = 60.0;
+
+/// A new fixed point farther than this plus `MAX_TURN_RATE` × the age of the last good one
+/// from it is another branch of K = G(K), not the vehicle turning, rad.
+const MAX_HEADING_JUMP: f64 = 10.0 * core::f64::consts::PI / 180.0;
+/// rad/s.
+const MAX_TURN_RATE: f64 = 3.0 * core::f64::consts::PI / 180.0;
+
+/// The heading a step solved, and how the drift is mapped with it.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct HeadingSolution {
+    /// The own heading (the fixed point, or the guess it started from when refused).
+    pub own_turn: Turn,
+    pub own: f64,
+    pub sens: HeadingSensitivity,
+    /// Not a valid solution: no fixed point, or an ill-conditioned triad.
+    pub degraded: bool,
+    /// Good enough to map the drift with.
+    pub mappable: bool,
+    /// The heading that maps the drift (9), rad.
+    pub mapping_heading: f64,
+    /// The held reference heading is older than two measurement periods.
+    pub reference_stale: bool,
+}
+
+impl<M: DriftModel> Estimator<M> {
+    /// Solves the own heading at `t_ns` and picks the mapping heading; keeps the own heading
+    /// (when not degraded) and its mean (when mappable) for the next steps.
+    pub(super) fn solve_heading(
+        &mut self,
+        frames: &EpochFrames,
+        epoch: &Epoch,
+        t_ns: u64,
+    ) -> Result<HeadingSolution, StepError> {
+        let triad = &frames.triad;
+        // Own heading: the fixed point of §4, started from the last good solution. A solution
+        // farther from it than a turn could take the vehicle is another branch: refused.
+        let guess = self
+            .track
+            .own_heading
+            .or(self.aiding.reference.map(|r| r.heading))
+            .or(self.aiding.coarse.map(|c| c.0))
+            .unwrap_or(0.0);
+        let max_jump = self.track.own_heading_t_ns.map_or(f64::INFINITY, |t| {
+            MAX_HEADING_JUMP + MAX_TURN_RATE * t_ns.saturating_sub(t) as f64 * 1e-9
+        });
+        // Not carried over from the last step: a core restored from its state must go on
+        // bit for bit.
+        let guess_turn = Turn::new(guess);
+        let solved = triad
+            .heading_fixed_point_from(&guess_turn)
+            .ok()
+            .map(|f| f.turn)
+            .filter(|k| wrap_pi(k.angle() - guess).abs() <= max_jump);
+        let own_turn = solved.unwrap_or(guess_turn);
+        let own = own_turn.angle();
+        let sens =
+            heading_sensitivity_in(frames, &self.filter.est, epoch, &self.filter.int, &own_turn)?;
+        // Near the vertical the spin axis carries no azimuth: G_K → 1 and the fixed point
+        // amplifies every error by 1/(1 − G_K). Such a heading is put out, flagged, but
+        // neither kept as the next guess nor used to map the drift.
+        let conditioning = 1.0 - sens.by_h2_heading;
+        let degraded = solved.is_none() || conditioning < self.tuning.min_triad_conditioning;
+        let mappable = !degraded && conditioning >= self.tuning.map_min_conditioning;
+        if degraded {
+            self.book.counters.degraded_steps += 1;
+        } else {
+            self.track.own_heading = Some(own);
+            self.track.own_heading_t_ns = Some(t_ns);
+        }
+        if mappable {
+            let a = (self.clock.step_dt / MEAN_HEADING_TAU_S).clamp(0.0, 1.0);
+            self.track.mean_heading = Some(match self.track.mean_heading {
+                Some(m) if a < 1.0 => wrap_two_pi(m + a * wrap_pi(own - m)),
+                _ => own,
+            });
+        }
+        let held = self
+            .track
+            .mean_heading
+            .or(self.track.own_heading)
+            .unwrap_or(own);
+
+        let mut reference_stale = false;
+        // The drift is mapped (9) with the mode's attitude source: in calibration the reference
+        // heading, held between aiding messages. The heading put out is the instrument's own
+        // in both modes: in calibration G(K_ref) would pass sin²φ of the reference noise
+        // through (7.5′ RMS at 59.93° with a 10′ reference, against 1.1′ for the fixed point).
+        let mapping_heading = match (self.mode, self.aiding.reference) {
+            (Mode::Calibration, Some(r)) => {
+                reference_stale =
+                    t_ns.saturating_sub(r.t_ns) > 2 * self.clock.measurement_period_ns;
+                if mappable {
+                    wrap_two_pi(r.heading + wrap_pi(own - r.own_at_fix))
+                } else {
+                    r.heading
+                }
+            }
+            _ if mappable => own,
+            _ => held,
+        };
+        Ok(HeadingSolution {
+            own_turn,
+            own,
+            sens,
+            degraded,
+            mappable,
+            mapping_heading,
+            reference_stale,
+        })
+    }
+
+    /// 1σ of the heading of the last successful step, rad: ∂K/∂x P ∂K/∂xᵀ with the P now,
+    /// plus the per-sample noise of the attitude source (pickoff and roll/pitch noise through
+    /// the triad and the fixed point, gain 1/(1 − G_K)); π where the triad has no azimuth.
+    /// `None` before the first heading.
+    pub fn heading_sigma(&self) -> Option<f64> {
+        let grad = &self.track.geometry.as_ref()?.heading_gradient;
+        let noise = &self.track.heading_noise;
+        if noise.no_azimuth {
+            return Some(core::f64::consts::PI);
+        }
+        let mut v = self.filter.cov.output_variance(grad);
+        v += noise.pickoff_var;
+        v += noise.roll_pitch_var;
+        Some(v.max(0.0).sqrt())
+    }
+
+    pub(super) fn with_sigma(&self, out: StepOutput<SigmaDeferred>) -> StepOutput {
+        // The step that returned `out` stored the geometry.
+        out.with_sigma(self.heading_sigma().unwrap_or(f64::NAN))
+    }
+
+    /// The per-sample noise part of σ_K²: pickoff and roll/pitch noise through the triad and
+    /// the fixed point (gain 1/(1 − G_K)).
+    pub(super) fn heading_noise_of(&self, s: &HeadingSensitivity) -> HeadingNoise {
+        let conditioning = 1.0 - s.by_h2_heading;
+        if conditioning < 1e-9 {
+            return HeadingNoise {
+                no_azimuth: true,
+                ..HeadingNoise::default()
+            };
+        }
+        let gain = 1.0 / conditioning;
+        let sp = self.tuning.pickoff_sigma * gain;
+        let sr = self.tuning.roll_pitch_sigma * gain;
+        HeadingNoise {
+            pickoff_var: s.by_pickoff.iter().map(|g| (g * sp).powi(2)).sum::<f64>(),
+            roll_pitch_var: s
+                .by_roll_pitch
+                .iter()
+                .map(|g| (g * sr).powi(2))
+                .sum::<f64>(),
+            no_azimuth: false,
+        }
+    }
+}

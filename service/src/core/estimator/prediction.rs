@@ -1,0 +1,84 @@
+//! Prediction at the working rate: ĥ1 rotated by the mapped drift (8)–(9), Φ accumulated with
+//! the two non-zero rows of F (18), and the heading σ over an ESG outage.
+
+use super::heading::HeadingSolution;
+use super::{DriftModel, Estimator, Mode, StepError, StepGeometry};
+use crate::core::model::{
+    drift_and_jacobian_in, dynamics_rows, heading_gradient, Epoch, EpochFrames,
+};
+use esg_model::gyro::propagate_spin_axis;
+use esg_model::triad::Turn;
+
+impl<M: DriftModel> Estimator<M> {
+    /// Propagates ĥ1 and Φ from the last step to `t_ns` (not in INIT); `TimeNotIncreasing`
+    /// unless `t_ns` is later or the step crosses a jump of the producer's clock.
+    pub(super) fn predict_to(&mut self, t_ns: u64, across_jump: bool) -> Result<(), StepError> {
+        if let Some(last) = self.clock.last_t_ns {
+            if t_ns <= last && !across_jump {
+                return Err(StepError::TimeNotIncreasing {
+                    t_ns,
+                    last_ns: last,
+                });
+            }
+            if self.mode != Mode::Init {
+                let dt = (t_ns as i128 - last as i128) as f64 * 1e-9;
+                self.clock.step_dt = dt;
+                // (8): rotation by the rate of the previous step over dt.
+                self.filter.est.h1 =
+                    propagate_spin_axis(&self.filter.est.h1, &self.filter.omega, dt);
+                self.filter.cov.accumulate(&self.filter.f_rows, dt.abs());
+            }
+        }
+        self.clock.last_t_ns = Some(t_ns);
+        Ok(())
+    }
+
+    /// Maps the drift (9) with the step's mapping heading: ω^i and F for the next prediction,
+    /// the heading's noise and the geometry the filter linearizes about.
+    pub(super) fn map_drift(&mut self, frames: &EpochFrames, epoch: Epoch, h: HeadingSolution) {
+        let correction = self.mode == Mode::Correction;
+        let grad = heading_gradient(&h.sens, true);
+        let mapping_turn = if h.mapping_heading.to_bits() == h.own.to_bits() {
+            h.own_turn
+        } else {
+            Turn::new(h.mapping_heading)
+        };
+        // A held mapping heading does not depend on the state.
+        let (omega, drift_jac) = drift_and_jacobian_in(
+            &self.model,
+            frames,
+            &self.filter.est,
+            &epoch,
+            &mapping_turn,
+            (correction && h.mappable).then_some(&grad),
+        );
+        self.filter.omega = omega;
+        self.filter.f_rows = dynamics_rows(
+            &drift_jac,
+            &self.filter.omega,
+            &self.filter.est.h1,
+            &self.filter.int,
+        );
+        self.track.heading_noise = self.heading_noise_of(&h.sens);
+        self.track.geometry = Some(StepGeometry {
+            epoch,
+            mapping_heading: h.mapping_heading,
+            omega: self.filter.omega,
+            heading_gradient: grad,
+        });
+    }
+
+    /// σ of the last heading `dt_s` after the last step with no sample in between (an ESG
+    /// outage): the heading's variance grows by the prediction of P over `dt_s`. Nothing is
+    /// changed; `None` before the first heading.
+    pub fn coasting_heading_sigma(&self, heading_sigma: f64, dt_s: f64) -> Option<f64> {
+        let grad = self.track.geometry.as_ref()?.heading_gradient;
+        if !(heading_sigma.is_finite() && dt_s.is_finite() && dt_s > 0.0) {
+            return heading_sigma.is_finite().then_some(heading_sigma);
+        }
+        let mut predicted = self.filter.cov.clone();
+        predicted.accumulate(&self.filter.f_rows, dt_s);
+        let growth = predicted.output_variance(&grad) - self.filter.cov.output_variance(&grad);
+        Some((heading_sigma * heading_sigma + growth.max(0.0)).sqrt())
+    }
+}
