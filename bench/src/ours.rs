@@ -15,7 +15,7 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
-use sensors_sim::scenario::{Scenario, WaitStrategy};
+use sensors_sim::scenario::Scenario;
 use ssgc_lab::service_inputs::write_service_inputs;
 
 use crate::cli::{Pattern, Strategy};
@@ -82,11 +82,7 @@ fn write_inputs(
 ) -> Result<(String, String), BenchError> {
     let mut scenario = scenario.clone();
     scenario.time.working_rate_hz = pattern.working_rate_hz();
-    scenario.service.wait_strategy = Some(match strategy {
-        Strategy::Event => WaitStrategy::Event,
-        Strategy::Hybrid => WaitStrategy::Hybrid,
-        Strategy::Busy => WaitStrategy::Busy,
-    });
+    scenario.service.wait_strategy = Some(strategy);
     let inputs = write_service_inputs(&scenario, "the bench's scenario", dir)?;
     let text = |p: &Path| p.display().to_string();
     Ok((text(&inputs.config), text(&inputs.calibration)))

@@ -26,7 +26,7 @@ use ssgc_lab::inprocess;
 use ssgc_lab::service_inputs::{a_priori_calibration, service_config};
 use ssgc_service::core::estimator::Estimator;
 use ssgc_service::pipeline::convert::{aiding_input, esg_input};
-use ssgc_service::pipeline::settings::{core_start_mode, filter_tuning, prior_from_calibration};
+use ssgc_service::pipeline::settings::{filter_tuning, prior_from_calibration};
 
 use crate::cli::{Strategy, ThroughputArgs};
 use crate::error::BenchError;
@@ -70,7 +70,7 @@ impl Figure {
 pub fn estimator(scenario: &Scenario) -> Result<Estimator<HarmonicDriftModel>, BenchError> {
     let config = service_config(scenario)?;
     let prior = prior_from_calibration(&a_priori_calibration(scenario, LABEL));
-    let start = core_start_mode(config.filter.start_mode);
+    let start = config.filter.start_mode;
     let mut est = Estimator::with_model(HarmonicDriftModel, prior, start);
     est.set_tuning(filter_tuning(&config));
     est.set_measurement_period_ns(config.measurement_period_ns());

@@ -20,7 +20,7 @@ use ssgc_service::core::estimator::{Estimator, SigmaDeferred, StepError, StepOut
 use ssgc_service::files::estimate_csv::{EstimateCsv, EstimateCsvError, EstimateRow};
 use ssgc_service::files::{Calibration, CalibrationError, ServiceConfig};
 use ssgc_service::pipeline::settings::{
-    calibration_from_snapshot, core_start_mode, prior_from_calibration,
+    calibration_from_snapshot, prior_from_calibration,
 };
 use ssgc_service::pipeline::{Pipeline, Sink, Stepped};
 
@@ -189,7 +189,7 @@ impl Consumer {
         let mut pipeline = Pipeline::new(
             config.clone(),
             prior_from_calibration(calibration),
-            core_start_mode(config.filter.start_mode),
+            config.filter.start_mode,
             0,
         );
         pipeline.defer_sigma(true);

@@ -18,7 +18,6 @@ mod calibration;
 pub mod checkpoint;
 mod config;
 pub mod estimate_csv;
-mod toml_error;
 
 pub use calibration::{
     format_utc, Calibration, CalibrationError, DriftCoefficients, Estimate, FORMAT_VERSION,

@@ -13,7 +13,7 @@
 use crate::core::ekf::ProcessNoise;
 use crate::core::estimator::{EstimateSnapshot, Estimator, FilterTuning, Prior, StartMode};
 use crate::files::{
-    format_utc, Calibration, Estimate, ServiceConfig, StartMode as ConfigStartMode,
+    format_utc, Calibration, Estimate, ServiceConfig,
 };
 use esg_model::drift_model::HarmonicDriftModel;
 use esg_model::earth::{ARCMIN, ARCSEC};
@@ -29,15 +29,6 @@ pub fn new_estimator(
     est.set_tuning(filter_tuning(config));
     est.set_measurement_period_ns(config.measurement_period_ns());
     est
-}
-
-/// `filter.start_mode` as the core's [`StartMode`].
-pub fn core_start_mode(mode: ConfigStartMode) -> StartMode {
-    match mode {
-        ConfigStartMode::Auto => StartMode::Auto,
-        ConfigStartMode::Calibration => StartMode::Calibration,
-        ConfigStartMode::Correction => StartMode::Correction,
-    }
 }
 
 /// The core's filter tuning of the config's `[noise]` and `[filter]` (units of the key names

@@ -16,7 +16,7 @@ use std::path::PathBuf;
 use crate::core::estimator::{Prior, StartMode};
 use crate::files::checkpoint::{Checkpoint, CheckpointError};
 use crate::files::{Calibration, CalibrationError, ConfigError, ServiceConfig};
-use crate::pipeline::settings::{core_start_mode, prior_from_calibration};
+use crate::pipeline::settings::prior_from_calibration;
 use crate::shell::cli::Cli;
 
 /// Why the service cannot start from its command line and files.
@@ -68,7 +68,7 @@ impl Startup {
 
     /// The core's start mode of `filter.start_mode`.
     pub fn start_mode(&self) -> StartMode {
-        core_start_mode(self.config.filter.start_mode)
+        self.config.filter.start_mode
     }
 }
 
