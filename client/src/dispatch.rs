@@ -116,14 +116,21 @@ mod tests {
 
     #[test]
     fn a_missing_executable_is_one_line_naming_where_it_was_looked_for() {
-        let e = run("ssgc-no-such-command", &[]);
+        let e = run("no-such", false, "ssgc-no-such", &[]);
         let text = e.to_string();
         assert!(
-            text.starts_with("ssgc-no-such-command not found next to /"),
+            text.starts_with("no command `no-such`: no ssgc-no-such next to /"),
             "{text}"
         );
+        assert!(text.ends_with("or on PATH (see ssgc --help)"), "{text}");
         assert!(!text.contains('\n'));
         assert_eq!(e.exit_code(), exit::FAILURE);
+        let e = run("up", true, "ssgc-lab-not-built", &[]);
+        assert!(
+            e.to_string()
+                .starts_with("`up` is run by ssgc-lab-not-built, not found next to /"),
+            "{e}"
+        );
     }
 
     #[test]

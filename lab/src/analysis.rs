@@ -22,6 +22,7 @@
 use std::collections::BTreeMap;
 
 use bus_schema::{COEFFICIENT_NAMES, MODE_CALIBRATION, MODE_CORRECTION};
+use esg_model::earth::wrap_pi;
 use serde::Serialize;
 
 use crate::columns::{Table, TableError};
@@ -50,17 +51,6 @@ pub fn join_on_time(a: &[f64], b: &[f64]) -> Vec<(usize, usize)> {
         }
     }
     pairs
-}
-
-/// An angle difference in (−π, π].
-pub fn wrap_pi(angle: f64) -> f64 {
-    let two_pi = std::f64::consts::TAU;
-    let wrapped = angle - two_pi * (angle / two_pi).round();
-    if wrapped <= -std::f64::consts::PI {
-        wrapped + two_pi
-    } else {
-        wrapped
-    }
 }
 
 /// Mean of `x` over the trailing window (t − window, t] at each sample (sorted `t`).
@@ -425,11 +415,13 @@ mod tests {
     }
 
     #[test]
-    fn wrap_is_half_open() {
+    fn heading_errors_wrap_into_minus_pi_to_pi() {
         use std::f64::consts::PI;
         assert!((wrap_pi(2.0 * PI - 0.1) + 0.1).abs() < 1e-12);
-        assert!((wrap_pi(-PI) - PI).abs() < 1e-12);
-        assert!((wrap_pi(PI) - PI).abs() < 1e-12);
+        assert!((wrap_pi(-2.0 * PI + 0.1) - 0.1).abs() < 1e-12);
+        // esg-model's one convention, [−π, π).
+        assert_eq!(wrap_pi(-PI), -PI);
+        assert_eq!(wrap_pi(PI), -PI);
     }
 
     #[test]

@@ -8,12 +8,12 @@
 //! components of ĥ1^i − h1^i along int1 and int3 of the core's frozen frame, rad; coefficients
 //! and C_ENH in deg/h; δ in rad.
 
+use esg_model::earth::wrap_pi;
 use nalgebra::SymmetricEigen;
 use sensors_sim::truth::TruthEpoch;
 use ssgc_service::core::estimator::{Estimator, Mode};
 use ssgc_service::core::state::{StateMatrix, C_ENH, DELTA, H1, H3, K0, N};
 
-use crate::analysis::wrap_pi;
 use crate::inprocess::StepView;
 
 /// A direction of the state space is *informed* when its variance, relative to the prior,
