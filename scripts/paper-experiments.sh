@@ -16,7 +16,7 @@ CASES=${CASES:-"paper lat30 lat75 underway"}
 SEEDS=${SEEDS:-"1 2 3 4 5"}
 JOBS=${JOBS:-2}
 SSGC=${SSGC:-target/release/ssgc}
-[ -x "$SSGC" ] || cargo build --release -p ssgc-client -p sensors-sim -p ssgc-service
+[ -x "$SSGC" ] || cargo build --release -p ssgc-client -p ssgc-lab -p sensors-sim -p ssgc-service
 
 scenario() { # case kind → file
   case "$1" in

@@ -22,7 +22,7 @@ THREADS=${4:-2}
 cd "$(dirname "$0")/.."
 BASE=scenarios/paper-fig3-correction.toml
 SSGC=${SSGC_BIN:-target/release/ssgc}
-[ -x "$SSGC" ] || cargo build --release -p ssgc-client
+[ -x "$SSGC" ] || cargo build --release -p ssgc-client -p ssgc-lab
 mkdir -p "$OUT/scenarios"
 
 # name key value: a copy of the base with `key = value` replaced (the key must exist once).

@@ -1,5 +1,5 @@
-//! The `ssgc` client as a user runs it: the release binaries (`cargo build --release` first),
-//! each test on a bus of its own (`SSGC_IOX2_PREFIX`).
+//! The `ssgc` client as a user runs it: the binaries of this build (`cargo build --release
+//! --workspace` first), each test on a bus of its own (`SSGC_IOX2_PREFIX`).
 //!
 //! - no service: `heading`, `status`, `mode` exit 2 at once with one line; a topic without a
 //!   publisher (a dead service's leftover) also exits 2, after at most ~1 s;
@@ -7,7 +7,9 @@
 //!   status, control accepted (0) and rejected (1);
 //! - `ssgc up` on a short scenario: the heading shows, `ssgc heading` answers, SIGINT stops
 //!   everything (exit 0, no child left, nothing left on the bus);
-//! - `ssgc experiment` on a 0.1 h scenario: truth.csv, estimate.csv, summary.json, the PNGs.
+//! - `ssgc experiment` on a 0.1 h scenario: truth.csv, estimate.csv, summary.json, the PNGs;
+//! - `watch --json`: one JSON object a line; subcommands run by other executables (`ssgc-lab`,
+//!   `ssgc-<name>`), a missing one a one-line usage error.
 
 use std::io::BufRead as _;
 use std::path::{Path, PathBuf};
@@ -310,4 +312,104 @@ fn experiment_writes_the_csvs_the_summary_and_the_figures() {
     let leftovers = bus_leftovers(&prefix);
     assert!(leftovers.is_empty(), "left on the bus: {leftovers:?}");
     remove_prefix_segment(&prefix);
+}
+
+#[test]
+fn watch_json_prints_one_object_a_line() {
+    let prefix = unique_prefix("watchjson");
+    let fake = FakeService::start(
+        &prefix,
+        Some(FakeAttitude {
+            heading_deg: 30.0123,
+            mode: Mode::Correction,
+            flags: AttitudeSolution::VALID,
+        }),
+    );
+    let mut watch = ssgc(&prefix, &["watch", "--json"])
+        .spawn()
+        .expect("ssgc watch --json");
+    let stdout = watch.stdout.take().expect("stdout");
+    let lines: Vec<String> = std::io::BufReader::new(stdout)
+        .lines()
+        .map_while(Result::ok)
+        .take(3)
+        .collect();
+    send_signal(watch.id(), libc::SIGINT);
+    let status = wait_limited(&mut watch, Duration::from_secs(5)).expect("watch stops");
+    assert_eq!(status.code(), Some(0));
+    assert_eq!(lines.len(), 3, "{lines:?}");
+    let mut last_seq = 0;
+    for line in &lines {
+        let v: serde_json::Value = serde_json::from_str(line).expect("one JSON object a line");
+        assert!((v["heading_deg"].as_f64().unwrap() - 30.0123).abs() < 1e-9);
+        assert_eq!(v["mode"], "correction");
+        assert_eq!(v["usable"], true);
+        let seq = v["source_seq"].as_u64().unwrap();
+        assert!(seq > last_seq, "{lines:?}");
+        last_seq = seq;
+    }
+    drop(fake);
+    remove_prefix_segment(&prefix);
+}
+
+#[test]
+fn other_commands_go_to_their_executables_and_a_missing_one_is_a_usage_error() {
+    let (help, _) = run_limited(&mut ssgc("unused_", &["--help"]), Duration::from_secs(5));
+    assert_eq!(help.status.code(), Some(0));
+    let help = text(&help.stdout);
+    for command in ["up", "experiment", "analyze", "montecarlo"] {
+        let lines = help
+            .lines()
+            .filter(|l| l.trim_start().starts_with(&format!("{command} ")))
+            .count();
+        assert_eq!(lines, 1, "{command}: {help}");
+    }
+    // A lab command's own help comes from ssgc-lab.
+    let (lab, _) = run_limited(
+        &mut ssgc("unused_", &["montecarlo", "--help"]),
+        Duration::from_secs(5),
+    );
+    assert_eq!(lab.status.code(), Some(0), "{}", text(&lab.stderr));
+    assert!(
+        text(&lab.stdout).contains("--first-seed"),
+        "{}",
+        text(&lab.stdout)
+    );
+
+    let (out, _) = run_limited(
+        &mut ssgc("unused_", &["no-such-thing", "x"]),
+        Duration::from_secs(5),
+    );
+    assert_eq!(out.status.code(), Some(1));
+    let line = text(&out.stderr);
+    assert!(
+        line.starts_with("ssgc: no command `no-such-thing`: no ssgc-no-such-thing next to "),
+        "{line}"
+    );
+    assert_eq!(line.lines().count(), 1, "{line}");
+
+    // `ssgc` alone, with no ssgc-lab beside it nor on PATH.
+    let alone =
+        Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("ssgc-alone-{}", std::process::id()));
+    std::fs::create_dir_all(&alone).unwrap();
+    std::fs::copy(
+        ssgc_tests::client_helpers::release_binary("ssgc"),
+        alone.join("ssgc"),
+    )
+    .unwrap();
+    let mut command = std::process::Command::new(alone.join("ssgc"));
+    command
+        .args(["up"])
+        .env("PATH", "/nonexistent")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+    let (out, _) = run_limited(&mut command, Duration::from_secs(5));
+    let _ = std::fs::remove_dir_all(&alone);
+    assert_eq!(out.status.code(), Some(1));
+    let line = text(&out.stderr);
+    assert!(
+        line.starts_with("ssgc: `up` is run by ssgc-lab, not found next to "),
+        "{line}"
+    );
+    assert_eq!(line.lines().count(), 1, "{line}");
 }
