@@ -24,10 +24,9 @@
 
 use std::path::{Path, PathBuf};
 
-use sensors_sim::scenario::{self, FilterMode, Scenario};
+use sensors_sim::scenario::{FilterMode, Scenario};
 use ssgc_service::files::{
     format_utc, Calibration, CalibrationError, ConfigError, Estimate, ServiceConfig, StartMode,
-    WaitStrategy,
 };
 
 /// The a-priori calibration the scenario describes.
@@ -134,6 +133,7 @@ pub fn write_service_inputs(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use ssgc_service::files::WaitStrategy;
 
     const DEFAULT: &str = include_str!("../../scenarios/default.toml");
 
@@ -154,7 +154,7 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("ssgc-inputs-test-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let mut scenario = Scenario::from_toml_str(DEFAULT).unwrap();
-        scenario.service.wait_strategy = Some(scenario::WaitStrategy::Hybrid);
+        scenario.service.wait_strategy = Some(WaitStrategy::Hybrid);
         let inputs = write_service_inputs(&scenario, "default.toml", &dir).unwrap();
         let config = ServiceConfig::load(&inputs.config).unwrap();
         assert_eq!(config.runtime.wait_strategy, WaitStrategy::Hybrid);

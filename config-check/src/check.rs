@@ -182,7 +182,7 @@ mod tests {
         let rates = |w: f64, m: f64| working_and_measurement_rates(("w", w), ("m", m));
         assert!(rates(100.0, 1.0).is_ok());
         assert_eq!(key_of(rates(0.0, 1.0)), "w");
-        assert_eq!(key_of(rates(3.0, 1.0)), "w");
+        assert_eq!(key_of(rates(3e8, 1.0)), "w");
         assert_eq!(key_of(rates(100.0, 3.0)), "m");
         assert_eq!(key_of(rates(100.0, 0.3)), "m");
         assert_eq!(period_ns(100.0), 10_000_000);
