@@ -139,7 +139,8 @@ pub fn working_and_measurement_rates(
     positive(measurement_key, measurement_hz)?;
     whole_ns(working_key, working_hz)?;
     whole_ns(measurement_key, measurement_hz)?;
-    if !period_ns(measurement_hz).is_multiple_of(period_ns(working_hz)) {
+    // Both periods are ≥ 1 ns here (whole_ns).
+    if period_ns(measurement_hz) % period_ns(working_hz) != 0 {
         return Err(invalid(
             measurement_key,
             format!(

@@ -2,6 +2,12 @@
 //! model (8)–(9), and computes the heading with the triad (10)–(11) in the mode's attitude
 //! source. Pure: no I/O and no clock; time comes in with the samples.
 //!
+//! A working step ([`Estimator::step`]) in the order it runs: `prediction` (ĥ1 and Φ to the
+//! sample's time), `update` (a due aiding message, commanded resets and switches; `init` in
+//! INIT), `heading` (the own heading, the mapping heading), `prediction` again (the drift mapped
+//! for the next step). `types` and `tuning` hold the public values, `export` the checkpoint
+//! state.
+//!
 //! ```
 //! use ssgc_service::core::estimator::{Estimator, Mode, Prior};
 //! let est = Estimator::new(Prior::default());
