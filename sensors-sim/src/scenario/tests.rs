@@ -93,6 +93,20 @@ fn defaults_and_helpers() {
 }
 
 #[test]
+fn esg_keys_are_the_coefficient_names_in_order() {
+    let s = Scenario::from_toml_str(MINIMAL).unwrap();
+    for (i, name) in COEFFICIENT_NAMES.iter().enumerate() {
+        let key = format!("{name} = ");
+        let line = MINIMAL.lines().find(|l| l.starts_with(&key)).unwrap();
+        let changed = MINIMAL.replace(line, &format!("{name} = 99"));
+        let mut expected = s.coefficients_deg_h();
+        expected[i] = 99.0;
+        let parsed = Scenario::from_toml_str(&changed).unwrap();
+        assert_eq!(parsed.coefficients_deg_h(), expected, "{name}");
+    }
+}
+
+#[test]
 fn epoch_may_be_a_bare_toml_datetime_but_must_be_utc() {
     let bare = MINIMAL.replace("\"2026-03-20T00:00:00Z\"", "2026-03-20T03:00:00+03:00");
     assert_eq!(

@@ -405,6 +405,14 @@ mod tests {
         assert_eq!(named.k3n, 3.0);
         assert_eq!(named.nu31, 11.0);
         assert_eq!(named.to_array(), k);
+        // The TOML keys are the names of that order.
+        let text = toml::to_string(&named).unwrap();
+        for (i, name) in DriftCoefficients::NAMES.iter().enumerate() {
+            assert!(
+                text.contains(&format!("{name} = {i}.0\n")),
+                "{name}: {text}"
+            );
+        }
     }
 
     #[test]
