@@ -139,7 +139,8 @@ pub fn working_and_measurement_rates(
     positive(measurement_key, measurement_hz)?;
     whole_ns(working_key, working_hz)?;
     whole_ns(measurement_key, measurement_hz)?;
-    if !period_ns(measurement_hz).is_multiple_of(period_ns(working_hz)) {
+    // Both periods are ≥ 1 ns here (whole_ns).
+    if period_ns(measurement_hz) % period_ns(working_hz) != 0 {
         return Err(invalid(
             measurement_key,
             format!(
@@ -182,7 +183,7 @@ mod tests {
         let rates = |w: f64, m: f64| working_and_measurement_rates(("w", w), ("m", m));
         assert!(rates(100.0, 1.0).is_ok());
         assert_eq!(key_of(rates(0.0, 1.0)), "w");
-        assert_eq!(key_of(rates(3.0, 1.0)), "w");
+        assert_eq!(key_of(rates(3e8, 1.0)), "w");
         assert_eq!(key_of(rates(100.0, 3.0)), "m");
         assert_eq!(key_of(rates(100.0, 0.3)), "m");
         assert_eq!(period_ns(100.0), 10_000_000);
