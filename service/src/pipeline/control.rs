@@ -12,11 +12,11 @@
 //!
 //! ```
 //! use bus_schema::{ControlCommand, ControlReason, ControlRequest};
-//! use ssgc_service::core::estimator::{Estimator, Prior, StartMode};
+//! use ssgc_service::core::estimator::{Estimator, Prior};
 //! use ssgc_service::pipeline::control::{decide, Decision};
 //! use ssgc_service::pipeline::modes::ModeTracker;
 //!
-//! let mut est = Estimator::with_model(Default::default(), Prior::default(), StartMode::Auto);
+//! let mut est = Estimator::new(Prior::default());
 //! let mut modes = ModeTracker::new(None);
 //! let request = ControlRequest::new(ControlCommand::ResetFilter);
 //! assert!(matches!(decide(&request, &mut est, &mut modes), Decision::Done(r) if r.is_accepted()));

@@ -445,7 +445,9 @@ impl<W: Stopwatch> Pipeline<W> {
             tracing::info!("at the switch to correction: {}", response.message());
         }
         if let Ok(out) = &result {
-            self.log_step(out, sigma, t_s);
+            if out.reset || out.recovered || out.degraded != self.degraded {
+                self.log_step(out, sigma, t_s);
+            }
         }
         let solution = self.solution(s, &result, sigma);
         sink.attitude(&solution)?;
@@ -645,6 +647,7 @@ impl<W: Stopwatch> Pipeline<W> {
     }
 
     /// The log lines of a step: a reset, a recovery, a change of the degraded state.
+    #[cold]
     fn log_step(&mut self, out: &StepOutput<SigmaDeferred>, sigma: f64, t_s: f64) {
         if out.reset {
             tracing::info!("filter covariance reset to its a-priori values at t = {t_s:.2} s");
@@ -808,8 +811,12 @@ impl<W: Stopwatch> Pipeline<W> {
     }
 
     /// At an accepted ESG sample before its step: a resumed checkpoint must be older than it.
+    #[inline]
     fn check_resumed(&mut self, t_ns: u64) {
-        let Some(refused) = self.checkpoint.as_mut().and_then(|c| c.check_resumed(t_ns)) else {
+        let Some(c) = self.checkpoint.as_mut() else {
+            return;
+        };
+        let Some(refused) = c.check_resumed(t_ns) else {
             return;
         };
         tracing::warn!(

@@ -46,13 +46,19 @@ impl Staleness {
     }
 
     /// A sample arrived at `now_ns` (monotonic): ends an outage.
+    #[inline]
     pub fn arrived(&mut self, now_ns: u64) {
         if let Some(since) = self.stale_since_ns.take() {
-            let silent_s = now_ns.saturating_sub(since) as f64 * 1e-9;
-            tracing::info!("{} data resumed after {silent_s:.3} s", self.name);
+            self.log_resumed(since, now_ns);
         }
         self.last_arrival_ns = Some(now_ns);
         self.next_due_ns = Some(now_ns.saturating_add(self.deadline_ns));
+    }
+
+    #[cold]
+    fn log_resumed(&self, since: u64, now_ns: u64) {
+        let silent_s = now_ns.saturating_sub(since) as f64 * 1e-9;
+        tracing::info!("{} data resumed after {silent_s:.3} s", self.name);
     }
 
     /// A deadline was reported at `now_ns`: true if the input is stale (it has been seen, and
