@@ -1,5 +1,6 @@
 //! placeholder
 pub mod motion;
+pub mod pacing;
 pub mod payloads;
 pub mod scenario;
 pub mod sensors;

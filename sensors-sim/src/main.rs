@@ -12,7 +12,6 @@
 //! scenario file, truth file path). Every error is one line on stderr.
 
 mod cli;
-mod pacing;
 mod publish;
 
 use std::process::ExitCode;
@@ -25,8 +24,8 @@ use sensors_sim::simulator::{SimStep, Simulator};
 use tracing::{debug, info, warn};
 
 use crate::cli::{Cli, ParseOutcome, Speed, TimeJump};
-use crate::pacing::{Lateness, Pacer};
 use crate::publish::{Bus, PublishError};
+use sensors_sim::pacing::{Lateness, Pacer};
 use sensors_sim::payloads::{aiding_sample, esg_sample, truth_sample};
 use sensors_sim::truth_file::{TruthFile, TruthFileError};
 

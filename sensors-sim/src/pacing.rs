@@ -29,6 +29,8 @@ pub struct Pacer {
     period_ns: f64,
     /// How long before a deadline sleeping ends and spinning starts.
     spin_ns: u64,
+    /// Speed factor (1 = real time).
+    speed: f64,
 }
 
 impl Pacer {
@@ -39,6 +41,7 @@ impl Pacer {
             start_ns: monotonic_ns(),
             period_ns,
             spin_ns: SPIN_NS.min((period_ns / 10.0) as u64),
+            speed,
         }
     }
 
@@ -51,6 +54,12 @@ impl Pacer {
     /// 100 days of wall time).
     pub fn deadline_ns(&self, k: u64) -> u64 {
         self.start_ns + (k as f64 * self.period_ns).round() as u64
+    }
+
+    /// CLOCK_MONOTONIC at which a sample `offset_ns` of sample time after the first one is due
+    /// (a replay, whose samples need not be evenly spaced).
+    pub fn deadline_at_offset_ns(&self, offset_ns: u64) -> u64 {
+        self.start_ns + (offset_ns as f64 / self.speed).round() as u64
     }
 
     /// Sleeps until `deadline_ns` (clock_nanosleep with TIMER_ABSTIME to [`SPIN_NS`] before
@@ -126,12 +135,14 @@ mod tests {
             start_ns: 5,
             period_ns: 10_000_000.0 / 3.0,
             spin_ns: 0,
+            speed: 3.0,
         };
         assert_eq!(pacer.deadline_ns(0), 5);
         assert_eq!(pacer.deadline_ns(3), 5 + 10_000_000);
         // 90 h at 100 Hz and speed 3: still exact to the nanosecond.
         let k = 90 * 3600 * 100 * 3;
         assert_eq!(pacer.deadline_ns(k), 5 + 90 * 3600 * NS_PER_S);
+        assert_eq!(pacer.deadline_at_offset_ns(3 * NS_PER_S), 5 + NS_PER_S);
     }
 
     #[test]

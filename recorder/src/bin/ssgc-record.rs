@@ -1,0 +1,433 @@
+//! `ssgc-record --out FILE.mcap [--duration-s S] [--services LIST] [--compression zstd|lz4|none]`:
+//! records the `ssgc/*` publish-subscribe services into an MCAP file (`docs/recording.md`).
+//!
+//! Without `--services` it records every `ssgc/*` service with a known payload that exists,
+//! looking for new ones twice a second; with it, it opens (or creates) the listed ones at once,
+//! so that a recorder started before the producers misses nothing. Subscribers ask for the
+//! largest buffer the services admit and are drained at every event; on the lossless topics a
+//! full buffer holds the producer back (lockstep), so nothing is lost there at any speed.
+//! SIGINT/SIGTERM or the end of `--duration-s` finish the file cleanly; the counts per service
+//! (received, `seq` range, samples missed) are printed at the end.
+//!
+//! Exit codes: 0 finished; 1 runtime error (bus, disk); 2 usage error.
+
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use bus_schema::ports::{self, OpenError, PubSubService};
+use bus_schema::{
+    utc_now_ns, AidingSample, AttitudeSolution, EsgSample, StatusSample, Topic, TruthSample,
+};
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use iceoryx2::service::static_config::messaging_pattern::MessagingPattern;
+use iceoryx2::waitset::WaitSetRunResult;
+use ssgc_recorder::{Compression, Kind, Recorded, RecordingError, RecordingWriter};
+
+const USAGE: &str = "usage: ssgc-record --out FILE.mcap [--duration-s S] [--services esg,aiding,truth,attitude,status] [--compression zstd|lz4|none]";
+/// How often new services are looked for (without `--services`).
+const DISCOVERY_INTERVAL: Duration = Duration::from_millis(500);
+/// How often the current chunk is closed: at most this much is lost to a SIGKILL.
+const FLUSH_INTERVAL: Duration = Duration::from_secs(1);
+/// The longest sleep without an event (for the checks above).
+const TICK: Duration = Duration::from_millis(100);
+
+struct Cli {
+    out: std::path::PathBuf,
+    duration: Option<Duration>,
+    services: Option<Vec<Kind>>,
+    compression: Compression,
+}
+
+fn parse_args() -> Result<Option<Cli>, String> {
+    let mut args = std::env::args().skip(1);
+    let (mut out, mut duration, mut services) = (None, None, None);
+    let mut compression = Compression::Zstd;
+    while let Some(arg) = args.next() {
+        let mut value = |name: &str| args.next().ok_or(format!("{name} needs a value"));
+        match arg.as_str() {
+            "--out" => out = Some(value("--out")?.into()),
+            "--duration-s" => {
+                let v = value("--duration-s")?;
+                let s: f64 = v
+                    .parse()
+                    .ok()
+                    .filter(|s: &f64| s.is_finite() && *s > 0.0)
+                    .ok_or(format!("--duration-s: {v:?} is not a positive number"))?;
+                duration = Some(Duration::from_secs_f64(s));
+            }
+            "--services" => services = Some(Kind::parse_list(&value("--services")?)?),
+            "--compression" => {
+                let v = value("--compression")?;
+                compression = Compression::parse(&v)
+                    .ok_or(format!("--compression: {v:?} is not zstd, lz4 or none"))?;
+            }
+            "-h" | "--help" => return Ok(None),
+            other => return Err(format!("unknown option {other:?}")),
+        }
+    }
+    let out = out.ok_or("--out FILE.mcap is required")?;
+    Ok(Some(Cli {
+        out,
+        duration,
+        services,
+        compression,
+    }))
+}
+
+/// Counts of one service: what was received against the publishers' `seq`.
+#[derive(Debug, Default, Clone, Copy)]
+struct Counts {
+    received: u64,
+    first_seq: Option<u64>,
+    last_seq: u64,
+    /// Samples skipped in `seq` (lost, or overwritten on a latest-value topic).
+    missed: u64,
+    /// Times `seq` went back (a restarted publisher).
+    restarts: u64,
+}
+
+impl Counts {
+    fn add(&mut self, seq: u64) {
+        match self.first_seq {
+            None => self.first_seq = Some(seq),
+            Some(_) if seq > self.last_seq => self.missed += seq - self.last_seq - 1,
+            Some(_) => self.restarts += 1,
+        }
+        self.last_seq = seq;
+        self.received += 1;
+    }
+}
+
+/// A payload the recorder knows.
+trait Recordable: Topic {
+    const KIND: Kind;
+    fn wrap(self) -> Recorded;
+    fn seq(&self) -> u64;
+}
+
+macro_rules! recordable {
+    ($($t:ty => $k:ident),*) => {$(
+        impl Recordable for $t {
+            const KIND: Kind = Kind::$k;
+            fn wrap(self) -> Recorded {
+                Recorded::$k(self)
+            }
+            fn seq(&self) -> u64 {
+                self.seq
+            }
+        }
+    )*};
+}
+recordable!(EsgSample => Esg, AidingSample => Aiding, TruthSample => Truth,
+    AttitudeSolution => Attitude, StatusSample => Status);
+
+/// One recorded service: its subscriber and counts (the listener lives apart, see [`Taps`]).
+trait Tap {
+    fn kind(&self) -> Kind;
+    /// Takes every waiting sample into `out` with its receive time.
+    fn drain(&mut self, out: &mut Vec<(u64, Recorded)>) -> Result<(), String>;
+    fn counts(&self) -> Counts;
+}
+
+struct TypedTap<T: Recordable> {
+    subscriber: Subscriber<ipc::Service, T, ()>,
+    _service: PubSubService<ipc::Service, T>,
+    counts: Counts,
+}
+
+impl<T: Recordable> Tap for TypedTap<T> {
+    fn kind(&self) -> Kind {
+        T::KIND
+    }
+    fn drain(&mut self, out: &mut Vec<(u64, Recorded)>) -> Result<(), String> {
+        loop {
+            match self.subscriber.receive() {
+                Ok(Some(sample)) => {
+                    let value = *sample;
+                    self.counts.add(value.seq());
+                    out.push((utc_now_ns(), value.wrap()));
+                }
+                Ok(None) => return Ok(()),
+                Err(e) => return Err(format!("cannot receive from {}: {e:?}", T::QOS.service)),
+            }
+        }
+    }
+    fn counts(&self) -> Counts {
+        self.counts
+    }
+}
+
+/// Opens the service of `T` (creating it only when `create`), a subscriber with the largest
+/// buffer it admits, and the listener of its event service.
+fn open_tap<T: Recordable>(
+    node: &Node<ipc::Service>,
+    create: bool,
+) -> Result<(Box<dyn Tap>, Listener<ipc::Service>), OpenError> {
+    let service = if create {
+        ports::open::<_, T>(node)?
+    } else {
+        ports::open_existing::<_, T>(node)?
+    };
+    let subscriber = ports::subscriber_with_buffer(&service, T::QOS.subscriber_max_buffer_size)?;
+    let listener = ports::listener(&ports::open_topic_event::<_, T>(node)?)?;
+    let tap = TypedTap {
+        subscriber,
+        _service: service,
+        counts: Counts::default(),
+    };
+    Ok((Box::new(tap), listener))
+}
+
+fn open_kind(
+    node: &Node<ipc::Service>,
+    kind: Kind,
+    create: bool,
+) -> Result<(Box<dyn Tap>, Listener<ipc::Service>), OpenError> {
+    match kind {
+        Kind::Esg => open_tap::<EsgSample>(node, create),
+        Kind::Aiding => open_tap::<AidingSample>(node, create),
+        Kind::Truth => open_tap::<TruthSample>(node, create),
+        Kind::Attitude => open_tap::<AttitudeSolution>(node, create),
+        Kind::Status => open_tap::<StatusSample>(node, create),
+    }
+}
+
+/// The `ssgc/*` publish-subscribe services that exist now: known topics, and the names of the
+/// others.
+fn discover(node: &Node<ipc::Service>) -> (Vec<Kind>, Vec<String>) {
+    let (mut known, mut unknown) = (Vec::new(), Vec::new());
+    let _ = ipc::Service::list(node.config(), |details| {
+        let cfg = &details.static_details;
+        let name = cfg.name().as_str().to_owned();
+        if name.starts_with("ssgc/")
+            && matches!(
+                cfg.messaging_pattern(),
+                MessagingPattern::PublishSubscribe(_)
+            )
+        {
+            match Kind::from_service(&name) {
+                Some(kind) => known.push(kind),
+                None => unknown.push(name),
+            }
+        }
+        CallbackProgression::Continue
+    });
+    known.sort();
+    (known, unknown)
+}
+
+/// The subscribers (mutated while draining) and their listeners (borrowed by the WaitSet).
+struct Taps {
+    taps: Vec<Box<dyn Tap>>,
+    listeners: Vec<Listener<ipc::Service>>,
+}
+
+impl Taps {
+    fn has(&self, kind: Kind) -> bool {
+        self.taps.iter().any(|t| t.kind() == kind)
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+enum RunError {
+    #[error("{0}")]
+    Open(#[from] OpenError),
+    #[error("{0}")]
+    File(#[from] RecordingError),
+    #[error("{0}")]
+    Bus(String),
+}
+
+fn main() -> ExitCode {
+    let signalled = ports::capture_termination_signals();
+    let cli = match parse_args() {
+        Ok(Some(cli)) => cli,
+        Ok(None) => {
+            println!("{USAGE}");
+            return ExitCode::SUCCESS;
+        }
+        Err(e) => {
+            eprintln!("ssgc-record: {e}\n{USAGE}");
+            return ExitCode::from(2);
+        }
+    };
+    match run(&cli, signalled) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("ssgc-record: {e}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+fn run(cli: &Cli, mut stop: bool) -> Result<(), RunError> {
+    let node = ports::node("ssgc-record")?;
+    let mut writer = RecordingWriter::create(&cli.out, cli.compression, "ssgc-record")?;
+    let mut taps = Taps {
+        taps: Vec::new(),
+        listeners: Vec::new(),
+    };
+    let mut warned: Vec<String> = Vec::new();
+    if let Some(kinds) = &cli.services {
+        for &kind in kinds {
+            let (tap, listener) = open_kind(&node, kind, true)?;
+            writer.add(kind)?;
+            taps.taps.push(tap);
+            taps.listeners.push(listener);
+        }
+    }
+    let started = Instant::now();
+    let mut last_flush = Instant::now();
+    let mut last_discovery: Option<Instant> = None;
+    let mut batch: Vec<(u64, Recorded)> = Vec::with_capacity(1024);
+    let mut per_topic: Vec<Vec<(u64, Recorded)>> = Vec::new();
+    let mut last_log_time = 0u64;
+    eprintln!(
+        "ssgc-record: recording into {} (Ctrl-C to finish)",
+        cli.out.display()
+    );
+    while !stop {
+        if cli.services.is_none()
+            && last_discovery.is_none_or(|t| t.elapsed() >= DISCOVERY_INTERVAL)
+        {
+            last_discovery = Some(Instant::now());
+            let (known, unknown) = discover(&node);
+            for kind in known {
+                if taps.has(kind) {
+                    continue;
+                }
+                match open_kind(&node, kind, false) {
+                    Ok((tap, listener)) => {
+                        writer.add(kind)?;
+                        eprintln!("ssgc-record: recording {}", kind.service());
+                        taps.taps.push(tap);
+                        taps.listeners.push(listener);
+                    }
+                    Err(e) if !warned.contains(&e.to_string()) => {
+                        eprintln!("ssgc-record: not recording {}: {e}", kind.service());
+                        warned.push(e.to_string());
+                    }
+                    Err(_) => {}
+                }
+            }
+            for name in unknown {
+                if !warned.contains(&name) {
+                    eprintln!(
+                        "ssgc-record: not recording {name}: payload unknown to this recorder"
+                    );
+                    warned.push(name);
+                }
+            }
+        }
+        // A WaitSet over the current listeners, until the set of services changes.
+        let waitset = WaitSetBuilder::new()
+            .create::<ipc::Service>()
+            .map_err(|e| RunError::Bus(format!("cannot create a WaitSet: {e:?}")))?;
+        let mut guards = Vec::with_capacity(taps.listeners.len());
+        for l in &taps.listeners {
+            guards.push(
+                waitset
+                    .attach_notification(l)
+                    .map_err(|e| RunError::Bus(format!("cannot attach a listener: {e:?}")))?,
+            );
+        }
+        let _tick = waitset
+            .attach_interval(TICK)
+            .map_err(|e| RunError::Bus(format!("cannot attach an interval: {e:?}")))?;
+        let topology = taps.taps.len();
+        loop {
+            let result = waitset
+                .wait_and_process_once(|_| CallbackProgression::Continue)
+                .map_err(|e| RunError::Bus(format!("WaitSet: {e:?}")))?;
+            if matches!(
+                result,
+                WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt
+            ) {
+                stop = true;
+            }
+            for l in &taps.listeners {
+                let _ = l.try_wait(|_| {});
+            }
+            drain_all(&mut taps.taps, &mut per_topic, &mut batch)?;
+            for (recv, sample) in batch.drain(..) {
+                last_log_time = last_log_time.max(recv);
+                writer.write(&sample, last_log_time)?;
+            }
+            if cli.duration.is_some_and(|d| started.elapsed() >= d) {
+                stop = true;
+            }
+            if last_flush.elapsed() >= FLUSH_INTERVAL {
+                writer.flush()?;
+                last_flush = Instant::now();
+            }
+            let rediscover = cli.services.is_none()
+                && last_discovery.is_some_and(|t| t.elapsed() >= DISCOVERY_INTERVAL);
+            if stop || rediscover || taps.taps.len() != topology {
+                break;
+            }
+        }
+    }
+    // Whatever arrived meanwhile.
+    drain_all(&mut taps.taps, &mut per_topic, &mut batch)?;
+    for (recv, sample) in batch.drain(..) {
+        last_log_time = last_log_time.max(recv);
+        writer.write(&sample, last_log_time)?;
+    }
+    let bytes = writer.finish()?;
+    let wall = started.elapsed().as_secs_f64();
+    println!(
+        "recorded {} in {wall:.1} s: {bytes} bytes",
+        cli.out.display()
+    );
+    let mut taps_sorted: Vec<_> = taps.taps.iter().collect();
+    taps_sorted.sort_by_key(|t| t.kind());
+    for tap in taps_sorted {
+        let c = tap.counts();
+        let range = match c.first_seq {
+            Some(first) => format!("seq {first}..{}", c.last_seq),
+            None => "no sample".to_owned(),
+        };
+        println!(
+            "{}: received {} ({range}), missed {}, publisher restarts {}",
+            tap.kind().service(),
+            c.received,
+            c.missed,
+            c.restarts
+        );
+    }
+    Ok(())
+}
+
+/// Drains every subscriber, ESG first (so that the aiding of every ESG sample drained is
+/// drained too: it was published before), and merges the topics by (`t_ns`, step order)
+/// keeping each topic's own order.
+fn drain_all(
+    taps: &mut [Box<dyn Tap>],
+    per_topic: &mut Vec<Vec<(u64, Recorded)>>,
+    batch: &mut Vec<(u64, Recorded)>,
+) -> Result<(), RunError> {
+    per_topic.resize_with(taps.len(), Vec::new);
+    let mut order: Vec<usize> = (0..taps.len()).collect();
+    order.sort_by_key(|&i| (taps[i].kind() != Kind::Esg, taps[i].kind()));
+    for i in order {
+        taps[i].drain(&mut per_topic[i]).map_err(RunError::Bus)?;
+    }
+    let mut heads = vec![0usize; per_topic.len()];
+    loop {
+        let next = (0..per_topic.len())
+            .filter(|&i| heads[i] < per_topic[i].len())
+            .min_by_key(|&i| {
+                let s = &per_topic[i][heads[i]].1;
+                (s.t_ns(), s.kind())
+            });
+        let Some(i) = next else { break };
+        batch.push(per_topic[i][heads[i]]);
+        heads[i] += 1;
+    }
+    for list in per_topic.iter_mut() {
+        list.clear();
+    }
+    Ok(())
+}

@@ -1,0 +1,532 @@
+//! Recordings on disk: an MCAP file with one channel per topic (named after its iceoryx2
+//! service), a JSON Schema per payload (named after its versioned type name) and JSON messages;
+//! `log_time` is the receive time (UTC ns), `publish_time` the sample's time of validity `t_ns`.
+//!
+//! [`RecordingWriter`] writes one, [`Recording`] opens one and [`Recording::entries`] iterates its
+//! typed samples in file order, which is log order. A file cut short (a recorder killed with
+//! SIGKILL) yields every complete message and then [`RecordingError::Truncated`].
+//!
+//! ```
+//! use bus_schema::EsgSample;
+//! use ssgc_recorder::file::{Compression, Recorded, Recording, RecordingWriter};
+//! use ssgc_recorder::topics::Kind;
+//!
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! let path = std::env::temp_dir().join(format!("doc-{}.mcap", std::process::id()));
+//! let mut w = RecordingWriter::create(&path, Compression::Zstd, "doc")?;
+//! w.add(Kind::Esg)?;
+//! let esg = EsgSample { seq: 1, t_ns: 1_000, h1_pickoff: [0.0, 0.0, 1.0], ..EsgSample::default() };
+//! w.write(&Recorded::Esg(esg), 2_000)?;
+//! w.finish()?;
+//!
+//! let recording = Recording::open(&path)?;
+//! let entries: Vec<_> = recording.entries().collect::<Result<_, _>>()?;
+//! assert_eq!(entries[0].sample, Recorded::Esg(esg));
+//! assert_eq!((entries[0].log_time_ns, entries[0].publish_time_ns), (2_000, 1_000));
+//! # std::fs::remove_file(&path)?;
+//! # Ok(())
+//! # }
+//! ```
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+use bus_schema::{AidingSample, AttitudeSolution, EsgSample, StatusSample, TruthSample};
+use mcap::read::{MessageStream, Options};
+use mcap::records::MessageHeader;
+use mcap::McapError;
+
+use crate::json::{self, DecodeError, Payload};
+use crate::topics::Kind;
+
+/// MCAP message encoding of every channel.
+pub const MESSAGE_ENCODING: &str = "json";
+/// MCAP schema encoding of every schema.
+pub const SCHEMA_ENCODING: &str = "jsonschema";
+/// MCAP profile: none of the well-known ones (those are ROS).
+pub const PROFILE: &str = "";
+
+/// One typed sample of a recording.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Recorded {
+    /// `ssgc/esg`.
+    Esg(EsgSample),
+    /// `ssgc/aiding`.
+    Aiding(AidingSample),
+    /// `ssgc/truth`.
+    Truth(TruthSample),
+    /// `ssgc/attitude`.
+    Attitude(AttitudeSolution),
+    /// `ssgc/status`.
+    Status(StatusSample),
+}
+
+impl Recorded {
+    /// The topic.
+    pub fn kind(&self) -> Kind {
+        match self {
+            Recorded::Esg(_) => Kind::Esg,
+            Recorded::Aiding(_) => Kind::Aiding,
+            Recorded::Truth(_) => Kind::Truth,
+            Recorded::Attitude(_) => Kind::Attitude,
+            Recorded::Status(_) => Kind::Status,
+        }
+    }
+
+    /// `seq` of the sample.
+    pub fn seq(&self) -> u64 {
+        match self {
+            Recorded::Esg(s) => s.seq,
+            Recorded::Aiding(s) => s.seq,
+            Recorded::Truth(s) => s.seq,
+            Recorded::Attitude(s) => s.seq,
+            Recorded::Status(s) => s.seq,
+        }
+    }
+
+    /// `t_ns`, the time of validity.
+    pub fn t_ns(&self) -> u64 {
+        match self {
+            Recorded::Esg(s) => s.t_ns,
+            Recorded::Aiding(s) => s.t_ns,
+            Recorded::Truth(s) => s.t_ns,
+            Recorded::Attitude(s) => s.t_ns,
+            Recorded::Status(s) => s.t_ns,
+        }
+    }
+
+    fn encode_into(&self, out: &mut Vec<u8>) -> Result<(), serde_json::Error> {
+        match self {
+            Recorded::Esg(s) => json::encode_into(s, out),
+            Recorded::Aiding(s) => json::encode_into(s, out),
+            Recorded::Truth(s) => json::encode_into(s, out),
+            Recorded::Attitude(s) => json::encode_into(s, out),
+            Recorded::Status(s) => json::encode_into(s, out),
+        }
+    }
+
+    fn decode(kind: Kind, text: &str) -> Result<Recorded, DecodeError> {
+        Ok(match kind {
+            Kind::Esg => Recorded::Esg(EsgSample::decode(text)?),
+            Kind::Aiding => Recorded::Aiding(AidingSample::decode(text)?),
+            Kind::Truth => Recorded::Truth(TruthSample::decode(text)?),
+            Kind::Attitude => Recorded::Attitude(AttitudeSolution::decode(text)?),
+            Kind::Status => Recorded::Status(StatusSample::decode(text)?),
+        })
+    }
+}
+
+/// One message of a recording.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Entry {
+    /// MCAP `log_time`: when the recorder received the sample, UTC ns.
+    pub log_time_ns: u64,
+    /// MCAP `publish_time`: the sample's `t_ns`.
+    pub publish_time_ns: u64,
+    /// The sample.
+    pub sample: Recorded,
+}
+
+/// Why a recording cannot be written or read: one line naming the file and the problem.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordingError {
+    /// The file cannot be read or written.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// The file does not start with the MCAP magic.
+    #[error("{}: not an MCAP file", path.display())]
+    NotMcap {
+        /// The file.
+        path: PathBuf,
+    },
+    /// The file ends inside a record (the recorder did not finish it); `messages` complete
+    /// messages came before.
+    #[error("{}: truncated after {messages} complete messages (the recording was not finished)", path.display())]
+    Truncated {
+        /// The file.
+        path: PathBuf,
+        /// Complete messages read before the end.
+        messages: u64,
+    },
+    /// The MCAP structure is damaged.
+    #[error("{}: damaged MCAP after {messages} messages: {detail}", path.display())]
+    Corrupt {
+        /// The file.
+        path: PathBuf,
+        /// Complete messages read before the damage.
+        messages: u64,
+        /// The MCAP library's words.
+        detail: String,
+    },
+    /// A channel that is not one of ours.
+    #[error("{}: channel {topic:?} is not an SSGC topic (not a recording of ours)", path.display())]
+    ForeignChannel {
+        /// The file.
+        path: PathBuf,
+        /// The channel topic.
+        topic: String,
+    },
+    /// One of our topics with another schema or encoding.
+    #[error("{}: channel {topic} has schema {found:?}, expected {expected:?} (another schema version, or not ours)", path.display())]
+    ForeignSchema {
+        /// The file.
+        path: PathBuf,
+        /// The channel topic.
+        topic: String,
+        /// Schema name and encodings found.
+        found: String,
+        /// What this version reads.
+        expected: String,
+    },
+    /// A message that does not decode into its payload.
+    #[error("{}: {topic} message {sequence}: {source}", path.display())]
+    BadMessage {
+        /// The file.
+        path: PathBuf,
+        /// The channel topic.
+        topic: &'static str,
+        /// The MCAP sequence number of the message.
+        sequence: u32,
+        /// What is wrong.
+        source: DecodeError,
+    },
+    /// Writing failed.
+    #[error("{}: {detail}", path.display())]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        detail: String,
+    },
+}
+
+/// Chunk compression of a written recording.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Compression {
+    /// zstd (the default: the smallest files; Foxglove reads it).
+    Zstd,
+    /// lz4 (faster, larger).
+    Lz4,
+    /// Uncompressed chunks.
+    None,
+}
+
+impl Compression {
+    /// `zstd`, `lz4` or `none`.
+    pub fn parse(s: &str) -> Option<Compression> {
+        match s {
+            "zstd" => Some(Compression::Zstd),
+            "lz4" => Some(Compression::Lz4),
+            "none" => Some(Compression::None),
+            _ => None,
+        }
+    }
+
+    fn mcap(self) -> Option<mcap::Compression> {
+        match self {
+            Compression::Zstd => Some(mcap::Compression::Zstd),
+            Compression::Lz4 => Some(mcap::Compression::Lz4),
+            Compression::None => None,
+        }
+    }
+}
+
+/// Writes a recording. Messages go into chunks; [`RecordingWriter::flush`] closes the current
+/// chunk, so a recorder killed afterwards loses only what came after the last flush.
+pub struct RecordingWriter {
+    path: PathBuf,
+    writer: mcap::Writer<BufWriter<File>>,
+    channels: [Option<(u16, u32)>; Kind::ALL.len()],
+    buf: Vec<u8>,
+}
+
+impl RecordingWriter {
+    /// Creates `path` (replacing it); `source` names who wrote it (metadata `ssgc`).
+    pub fn create(
+        path: &Path,
+        compression: Compression,
+        source: &str,
+    ) -> Result<Self, RecordingError> {
+        let file = File::create(path).map_err(|source| RecordingError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let writer = mcap::WriteOptions::new()
+            .compression(compression.mcap())
+            .profile(PROFILE)
+            .library(concat!("ssgc-recorder ", env!("CARGO_PKG_VERSION")))
+            .create(BufWriter::new(file))
+            .map_err(|e| write_error(path, e))?;
+        let mut w = Self {
+            path: path.to_path_buf(),
+            writer,
+            channels: [None; Kind::ALL.len()],
+            buf: Vec::with_capacity(4096),
+        };
+        let metadata = mcap::records::Metadata {
+            name: "ssgc".to_owned(),
+            metadata: BTreeMap::from([
+                ("source".to_owned(), source.to_owned()),
+                (
+                    "writer".to_owned(),
+                    concat!("ssgc-recorder ", env!("CARGO_PKG_VERSION")).to_owned(),
+                ),
+            ]),
+        };
+        w.writer
+            .write_metadata(&metadata)
+            .map_err(|e| write_error(path, e))?;
+        Ok(w)
+    }
+
+    /// Adds the schema and channel of `kind` (once; later calls do nothing).
+    pub fn add(&mut self, kind: Kind) -> Result<(), RecordingError> {
+        let slot = Kind::ALL.iter().position(|k| *k == kind).unwrap_or(0);
+        if self.channels[slot].is_some() {
+            return Ok(());
+        }
+        let schema = self
+            .writer
+            .add_schema(kind.schema_name(), SCHEMA_ENCODING, &kind.schema())
+            .map_err(|e| write_error(&self.path, e))?;
+        let metadata = BTreeMap::from([("iceoryx2_service".to_owned(), kind.service().to_owned())]);
+        let channel = self
+            .writer
+            .add_channel(schema, kind.service(), MESSAGE_ENCODING, &metadata)
+            .map_err(|e| write_error(&self.path, e))?;
+        self.channels[slot] = Some((channel, 0));
+        Ok(())
+    }
+
+    /// Writes one sample received at `log_time_ns` (its channel is added if needed).
+    pub fn write(&mut self, sample: &Recorded, log_time_ns: u64) -> Result<(), RecordingError> {
+        let kind = sample.kind();
+        self.add(kind)?;
+        let slot = Kind::ALL.iter().position(|k| *k == kind).unwrap_or(0);
+        let Some((channel_id, sequence)) = self.channels[slot].as_mut() else {
+            return Ok(());
+        };
+        let header = MessageHeader {
+            channel_id: *channel_id,
+            sequence: *sequence,
+            log_time: log_time_ns,
+            publish_time: sample.t_ns(),
+        };
+        *sequence = sequence.wrapping_add(1);
+        self.buf.clear();
+        sample
+            .encode_into(&mut self.buf)
+            .map_err(|e| RecordingError::Write {
+                path: self.path.clone(),
+                detail: e.to_string(),
+            })?;
+        self.writer
+            .write_to_known_channel(&header, &self.buf)
+            .map_err(|e| write_error(&self.path, e))
+    }
+
+    /// Closes the current chunk and flushes it to the file.
+    pub fn flush(&mut self) -> Result<(), RecordingError> {
+        self.writer.flush().map_err(|e| write_error(&self.path, e))
+    }
+
+    /// Writes the summary and footer and closes the file; returns its size in bytes.
+    pub fn finish(mut self) -> Result<u64, RecordingError> {
+        self.writer
+            .finish()
+            .map_err(|e| write_error(&self.path, e))?;
+        drop(self.writer);
+        std::fs::metadata(&self.path)
+            .map(|m| m.len())
+            .map_err(|source| RecordingError::Io {
+                path: self.path.clone(),
+                source,
+            })
+    }
+}
+
+fn write_error(path: &Path, e: McapError) -> RecordingError {
+    RecordingError::Write {
+        path: path.to_path_buf(),
+        detail: e.to_string(),
+    }
+}
+
+/// An opened recording (read whole into memory).
+pub struct Recording {
+    path: PathBuf,
+    bytes: Vec<u8>,
+}
+
+impl Recording {
+    /// Reads `path` and checks that it is an MCAP file.
+    pub fn open(path: &Path) -> Result<Recording, RecordingError> {
+        let bytes = std::fs::read(path).map_err(|source| RecordingError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        if !bytes.starts_with(mcap::MAGIC) {
+            return Err(RecordingError::NotMcap {
+                path: path.to_path_buf(),
+            });
+        }
+        Ok(Recording {
+            path: path.to_path_buf(),
+            bytes,
+        })
+    }
+
+    /// The file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The typed samples in file (log) order; after an error the iterator ends.
+    pub fn entries(&self) -> Entries<'_> {
+        let stream = MessageStream::new_with_options(
+            &self.bytes,
+            Options::IgnoreEndMagic | Options::ValidateChunkCrcs,
+        );
+        Entries {
+            path: &self.path,
+            stream: stream.map_err(|e| e.to_string()),
+            checked: Vec::new(),
+            messages: 0,
+            done: false,
+            finished: self.bytes.ends_with(mcap::MAGIC) && self.bytes.len() > 2 * mcap::MAGIC.len(),
+        }
+    }
+}
+
+/// Iterator of [`Recording::entries`].
+pub struct Entries<'a> {
+    path: &'a Path,
+    stream: Result<MessageStream<'a>, String>,
+    /// Channel ids already checked, with their topic.
+    checked: Vec<(u16, Kind)>,
+    messages: u64,
+    done: bool,
+    /// The file ends with the closing magic (a finished recording).
+    finished: bool,
+}
+
+impl Entries<'_> {
+    fn fail(&mut self, e: RecordingError) -> Option<Result<Entry, RecordingError>> {
+        self.done = true;
+        Some(Err(e))
+    }
+
+    fn check_channel(&mut self, channel: &mcap::Channel<'_>) -> Result<Kind, RecordingError> {
+        if let Some((_, kind)) = self.checked.iter().find(|(id, _)| *id == channel.id) {
+            return Ok(*kind);
+        }
+        let kind =
+            Kind::from_service(&channel.topic).ok_or_else(|| RecordingError::ForeignChannel {
+                path: self.path.to_path_buf(),
+                topic: channel.topic.clone(),
+            })?;
+        let found = match &channel.schema {
+            Some(s) => format!("{} ({} / {})", s.name, s.encoding, channel.message_encoding),
+            None => format!("none ({})", channel.message_encoding),
+        };
+        let ok = channel.schema.as_ref().is_some_and(|s| {
+            s.name == kind.schema_name()
+                && s.encoding == SCHEMA_ENCODING
+                && channel.message_encoding == MESSAGE_ENCODING
+        });
+        if !ok {
+            return Err(RecordingError::ForeignSchema {
+                path: self.path.to_path_buf(),
+                topic: channel.topic.clone(),
+                found,
+                expected: format!(
+                    "{} ({SCHEMA_ENCODING} / {MESSAGE_ENCODING})",
+                    kind.schema_name()
+                ),
+            });
+        }
+        self.checked.push((channel.id, kind));
+        Ok(kind)
+    }
+}
+
+impl Iterator for Entries<'_> {
+    type Item = Result<Entry, RecordingError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.done {
+            return None;
+        }
+        let next = match &mut self.stream {
+            Ok(stream) => stream.next(),
+            Err(detail) => {
+                let detail = detail.clone();
+                return self.fail(RecordingError::Corrupt {
+                    path: self.path.to_path_buf(),
+                    messages: 0,
+                    detail,
+                });
+            }
+        };
+        let message = match next {
+            None if self.finished => {
+                self.done = true;
+                return None;
+            }
+            // The data ended cleanly but the file has no closing magic: cut at a record edge.
+            None => {
+                let messages = self.messages;
+                return self.fail(RecordingError::Truncated {
+                    path: self.path.to_path_buf(),
+                    messages,
+                });
+            }
+            Some(Err(McapError::UnexpectedEof | McapError::UnexpectedEoc)) => {
+                let messages = self.messages;
+                return self.fail(RecordingError::Truncated {
+                    path: self.path.to_path_buf(),
+                    messages,
+                });
+            }
+            Some(Err(e)) => {
+                let messages = self.messages;
+                return self.fail(RecordingError::Corrupt {
+                    path: self.path.to_path_buf(),
+                    messages,
+                    detail: e.to_string(),
+                });
+            }
+            Some(Ok(m)) => m,
+        };
+        let kind = match self.check_channel(&message.channel) {
+            Ok(kind) => kind,
+            Err(e) => return self.fail(e),
+        };
+        let decoded = std::str::from_utf8(&message.data)
+            .map_err(|e| DecodeError::Syntax(e.to_string()))
+            .and_then(|text| Recorded::decode(kind, text));
+        match decoded {
+            Ok(sample) => {
+                self.messages += 1;
+                Some(Ok(Entry {
+                    log_time_ns: message.log_time,
+                    publish_time_ns: message.publish_time,
+                    sample,
+                }))
+            }
+            Err(source) => self.fail(RecordingError::BadMessage {
+                path: self.path.to_path_buf(),
+                topic: kind.service(),
+                sequence: message.sequence,
+                source,
+            }),
+        }
+    }
+}

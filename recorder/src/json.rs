@@ -1,0 +1,433 @@
+//! The bus payloads as JSON messages with a JSON Schema: what Foxglove decodes without a plugin.
+//!
+//! Every field is written under its Rust name, in declaration order. Numbers are exact:
+//! `u32`/`u64` as JSON integers, `f64` in shortest round-trip form (serde_json's `ryu` on the
+//! way out, its `float_roundtrip` parser on the way in), so a sample comes back bit for bit.
+//! JSON has no NaN or infinity: NaN (the bus's "no value") is written `null`, ±∞ as the strings
+//! `"Infinity"` / `"-Infinity"`. Decoding is strict: every field present, no unknown field,
+//! arrays of the exact length.
+//!
+//! ```
+//! use bus_schema::EsgSample;
+//! use ssgc_recorder::json::{self, Payload};
+//!
+//! let esg = EsgSample { seq: 3, t_ns: 1_774_000_000_000_000_000, h1_pickoff: [0.6, 0.0, 0.8], ..EsgSample::default() };
+//! let text = json::encode(&esg).unwrap();
+//! assert!(text.starts_with(r#"{"seq":3,"t_ns":1774000000000000000,"#));
+//! assert_eq!(EsgSample::decode(&text).unwrap(), esg);
+//! ```
+
+use serde::ser::{SerializeSeq, SerializeStruct};
+use serde::{Serialize, Serializer};
+use serde_json::{Map, Value};
+
+use bus_schema::{AidingSample, AttitudeSolution, EsgSample, StatusSample, TruthSample};
+
+/// Why a JSON message does not decode into its payload.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DecodeError {
+    /// Not JSON at all.
+    #[error("not JSON: {0}")]
+    Syntax(String),
+    /// Valid JSON, but not an object.
+    #[error("not a JSON object")]
+    NotObject,
+    /// A field of the payload is missing.
+    #[error("field {0:?} missing")]
+    Missing(&'static str),
+    /// A field the payload does not have.
+    #[error("unknown field {0:?}")]
+    Unknown(String),
+    /// A field holds a value of the wrong type or range.
+    #[error("field {field:?}: {problem}")]
+    Field {
+        /// The field name.
+        field: &'static str,
+        /// What is wrong.
+        problem: String,
+    },
+}
+
+/// One field type of a payload: its JSON form both ways and its JSON Schema.
+pub trait Field: Sized {
+    /// Writes the value.
+    fn write<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error>;
+    /// Reads the value; `Err` says what is wrong.
+    fn read(v: &Value) -> Result<Self, String>;
+    /// The JSON Schema of the value.
+    fn schema() -> Value;
+}
+
+impl Field for u64 {
+    fn write<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_u64(*self)
+    }
+    fn read(v: &Value) -> Result<Self, String> {
+        v.as_u64()
+            .ok_or_else(|| format!("{v} is not an unsigned 64-bit integer"))
+    }
+    fn schema() -> Value {
+        serde_json::json!({"type": "integer", "minimum": 0})
+    }
+}
+
+impl Field for u32 {
+    fn write<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_u32(*self)
+    }
+    fn read(v: &Value) -> Result<Self, String> {
+        v.as_u64()
+            .and_then(|n| u32::try_from(n).ok())
+            .ok_or_else(|| format!("{v} is not an unsigned 32-bit integer"))
+    }
+    fn schema() -> Value {
+        serde_json::json!({"type": "integer", "minimum": 0, "maximum": u32::MAX})
+    }
+}
+
+impl Field for f64 {
+    fn write<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        if self.is_finite() {
+            s.serialize_f64(*self)
+        } else if self.is_nan() {
+            s.serialize_none()
+        } else if *self > 0.0 {
+            s.serialize_str("Infinity")
+        } else {
+            s.serialize_str("-Infinity")
+        }
+    }
+    fn read(v: &Value) -> Result<Self, String> {
+        match v {
+            Value::Number(n) => n.as_f64().ok_or_else(|| format!("{n} is not a number")),
+            Value::Null => Ok(f64::NAN),
+            Value::String(s) if s == "Infinity" => Ok(f64::INFINITY),
+            Value::String(s) if s == "-Infinity" => Ok(f64::NEG_INFINITY),
+            other => Err(format!("{other} is not a number, null or ±Infinity")),
+        }
+    }
+    fn schema() -> Value {
+        serde_json::json!({
+            "type": ["number", "null", "string"],
+            "description": "null: NaN (no value); \"Infinity\"/\"-Infinity\": ±∞"
+        })
+    }
+}
+
+impl<T: Field, const N: usize> Field for [T; N] {
+    fn write<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let mut seq = s.serialize_seq(Some(N))?;
+        for x in self {
+            seq.serialize_element(&Ser(x))?;
+        }
+        seq.end()
+    }
+    fn read(v: &Value) -> Result<Self, String> {
+        let items = v.as_array().ok_or_else(|| format!("{v} is not an array"))?;
+        if items.len() != N {
+            return Err(format!("{} elements instead of {N}", items.len()));
+        }
+        let mut values = Vec::with_capacity(N);
+        for (i, item) in items.iter().enumerate() {
+            values.push(T::read(item).map_err(|e| format!("[{i}]: {e}"))?);
+        }
+        values
+            .try_into()
+            .map_err(|_| format!("{} elements instead of {N}", items.len()))
+    }
+    fn schema() -> Value {
+        serde_json::json!({"type": "array", "items": T::schema(), "minItems": N, "maxItems": N})
+    }
+}
+
+/// Serializes a [`Field`].
+struct Ser<'a, T>(&'a T);
+
+impl<T: Field> Serialize for Ser<'_, T> {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        self.0.write(s)
+    }
+}
+
+/// A bus payload that travels as JSON.
+pub trait Payload: Sized {
+    /// The schema name: the payload's versioned iceoryx2 type name.
+    const SCHEMA_NAME: &'static str;
+    /// Writes the payload as a JSON object.
+    fn write_json<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error>;
+    /// Reads the payload from a JSON object (strict).
+    fn from_value(v: &Value) -> Result<Self, DecodeError>;
+    /// The JSON Schema of the payload.
+    fn json_schema() -> Value;
+
+    /// Decodes a JSON message.
+    fn decode(text: &str) -> Result<Self, DecodeError> {
+        let v: Value =
+            serde_json::from_str(text).map_err(|e| DecodeError::Syntax(e.to_string()))?;
+        Self::from_value(&v)
+    }
+}
+
+/// Serializes a [`Payload`].
+pub struct Json<'a, T>(pub &'a T);
+
+impl<T: Payload> Serialize for Json<'_, T> {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        self.0.write_json(s)
+    }
+}
+
+/// The JSON message of a payload.
+pub fn encode<T: Payload>(value: &T) -> Result<String, serde_json::Error> {
+    serde_json::to_string(&Json(value))
+}
+
+/// Appends the JSON message of a payload to `out` (reused between messages).
+pub fn encode_into<T: Payload>(value: &T, out: &mut Vec<u8>) -> Result<(), serde_json::Error> {
+    serde_json::to_writer(out, &Json(value))
+}
+
+/// The JSON Schema of a payload as bytes, as stored in the MCAP schema record.
+pub fn schema_bytes<T: Payload>() -> Vec<u8> {
+    serde_json::to_vec(&T::json_schema()).unwrap_or_default()
+}
+
+fn field<T: Field>(obj: &Map<String, Value>, name: &'static str) -> Result<T, DecodeError> {
+    let v = obj.get(name).ok_or(DecodeError::Missing(name))?;
+    T::read(v).map_err(|problem| DecodeError::Field {
+        field: name,
+        problem,
+    })
+}
+
+/// Implements [`Payload`] for a struct from the list of all its fields (a missing field is a
+/// compile error in the struct literal of `from_value`).
+macro_rules! payload {
+    ($ty:ident, $name:literal, { $($f:ident : $ft:ty),* $(,)? }) => {
+        impl Payload for $ty {
+            const SCHEMA_NAME: &'static str = $name;
+
+            fn write_json<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+                const N: usize = [$(stringify!($f)),*].len();
+                let mut st = s.serialize_struct(stringify!($ty), N)?;
+                $( st.serialize_field(stringify!($f), &Ser::<$ft>(&self.$f))?; )*
+                st.end()
+            }
+
+            fn from_value(v: &Value) -> Result<Self, DecodeError> {
+                const NAMES: &[&str] = &[$(stringify!($f)),*];
+                let obj = v.as_object().ok_or(DecodeError::NotObject)?;
+                if let Some(k) = obj.keys().find(|k| !NAMES.contains(&k.as_str())) {
+                    return Err(DecodeError::Unknown(k.clone()));
+                }
+                Ok($ty { $($f: field::<$ft>(obj, stringify!($f))?,)* })
+            }
+
+            fn json_schema() -> Value {
+                let mut properties = Map::new();
+                $( properties.insert(stringify!($f).to_owned(), <$ft as Field>::schema()); )*
+                serde_json::json!({
+                    "$schema": "https://json-schema.org/draft/2020-12/schema",
+                    "title": $name,
+                    "type": "object",
+                    "properties": properties,
+                    "required": [$(stringify!($f)),*],
+                    "additionalProperties": false,
+                })
+            }
+        }
+    };
+}
+
+payload!(EsgSample, "ssgc.EsgSample.v1", {
+    seq: u64, t_ns: u64, publish_mono_ns: u64, h1_pickoff: [f64; 3], case_angle_rad: f64,
+    mount_azimuth_rad: f64, mount_tilt_rad: f64, roll_rad: f64, pitch_rad: f64,
+    specific_force_mps2: [f64; 3], flags: u32, reserved: u32,
+});
+
+payload!(AidingSample, "ssgc.AidingSample.v1", {
+    seq: u64, t_ns: u64, publish_mono_ns: u64, lat_rad: f64, lon_rad: f64, height_m: f64,
+    position_sigma_m: f64, ref_heading_rad: f64, ref_heading_sigma_rad: f64, flags: u32,
+    reserved: u32,
+});
+
+payload!(TruthSample, "ssgc.TruthSample.v1", {
+    seq: u64, t_ns: u64, publish_mono_ns: u64, heading_rad: f64, pitch_rad: f64, roll_rad: f64,
+    lat_rad: f64, lon_rad: f64, h1_inertial: [f64; 3], coefficients_deg_h: [f64; 12],
+    misalignment_rad: [f64; 3], c_enh_deg_h: [f64; 3],
+});
+
+payload!(AttitudeSolution, "ssgc.AttitudeSolution.v1", {
+    seq: u64, t_ns: u64, publish_mono_ns: u64, heading_rad: f64, heading_sigma_rad: f64,
+    pitch_rad: f64, roll_rad: f64, mode: u32, flags: u32, source_seq: u64,
+    source_publish_mono_ns: u64,
+});
+
+payload!(StatusSample, "ssgc.StatusSample.v1", {
+    seq: u64, t_ns: u64, publish_mono_ns: u64, mode: u32, mode_reason: u32, uptime_s: f64,
+    esg_processed: u64, aiding_processed: u64, esg_missed: u64, aiding_missed: u64,
+    rejected: [u64; bus_schema::RejectReason::COUNT], esg_stale_events: u64,
+    aiding_stale_events: u64, deadline_misses: u64, gated_innovations: u64, step_p50_ns: u64,
+    step_p99_ns: u64, step_max_ns: u64, update_p50_ns: u64, update_p99_ns: u64,
+    update_max_ns: u64, coefficients_deg_h: [f64; 12], coefficients_sigma_deg_h: [f64; 12],
+    misalignment_rad: [f64; 3], misalignment_sigma_rad: [f64; 3], c_enh_deg_h: [f64; 3],
+    c_enh_sigma_deg_h: [f64; 3], heading_rad: f64, heading_sigma_rad: f64,
+    innovation_z: [f64; 2], nis: f64,
+});
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// f64 values that stress the shortest round-trip form and the parser.
+    fn hard_values(seed: u64) -> impl Iterator<Item = f64> {
+        let fixed = [
+            0.0,
+            -0.0,
+            1.0 / 3.0,
+            core::f64::consts::PI,
+            f64::MIN_POSITIVE,
+            f64::MIN_POSITIVE / 3.0, // subnormal
+            f64::MAX,
+            -f64::MAX,
+            f64::EPSILON,
+            1e-300,
+            9.007_199_254_740_993e15,
+            0.1 + 0.2,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        let mut x = seed | 1;
+        let random = (0..20_000).map(move |_| {
+            // xorshift64: arbitrary bit patterns, NaN excluded (compared apart).
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            let v = f64::from_bits(x);
+            if v.is_nan() {
+                1.5
+            } else {
+                v
+            }
+        });
+        fixed.into_iter().chain(random)
+    }
+
+    #[test]
+    fn every_f64_comes_back_bit_for_bit() {
+        for v in hard_values(0x9E37_79B9_7F4A_7C15) {
+            let text = serde_json::to_string(&Ser(&v)).unwrap();
+            let back = f64::read(&serde_json::from_str(&text).unwrap()).unwrap();
+            assert_eq!(back.to_bits(), v.to_bits(), "{v:e} written as {text}");
+        }
+        let nan = serde_json::to_string(&Ser(&f64::NAN)).unwrap();
+        assert_eq!(nan, "null");
+        assert!(f64::read(&Value::Null).unwrap().is_nan());
+    }
+
+    #[test]
+    fn every_payload_round_trips_exactly() {
+        let mut values = hard_values(42);
+        let mut f = || values.next().unwrap();
+        let esg = EsgSample {
+            seq: u64::MAX,
+            t_ns: 1_774_000_000_123_456_789,
+            publish_mono_ns: 17,
+            h1_pickoff: [f(), f(), f()],
+            case_angle_rad: f(),
+            mount_azimuth_rad: f(),
+            mount_tilt_rad: f(),
+            roll_rad: f(),
+            pitch_rad: f(),
+            specific_force_mps2: [f(), f(), f()],
+            flags: u32::MAX,
+            reserved: 7,
+        };
+        assert_eq!(EsgSample::decode(&encode(&esg).unwrap()).unwrap(), esg);
+        let truth = TruthSample {
+            seq: 5,
+            coefficients_deg_h: core::array::from_fn(|_| f()),
+            h1_inertial: [f(), f(), f()],
+            ..TruthSample::default()
+        };
+        assert_eq!(
+            TruthSample::decode(&encode(&truth).unwrap()).unwrap(),
+            truth
+        );
+        let status = StatusSample {
+            rejected: core::array::from_fn(|i| i as u64 * 1000),
+            coefficients_sigma_deg_h: core::array::from_fn(|_| f()),
+            nis: f(),
+            ..StatusSample::default()
+        };
+        assert_eq!(
+            StatusSample::decode(&encode(&status).unwrap()).unwrap(),
+            status
+        );
+        let attitude = AttitudeSolution {
+            heading_rad: f64::NAN,
+            heading_sigma_rad: f64::NAN,
+            flags: AttitudeSolution::HEADING_UNAVAILABLE,
+            ..AttitudeSolution::default()
+        };
+        let back = AttitudeSolution::decode(&encode(&attitude).unwrap()).unwrap();
+        assert!(back.heading_rad.is_nan() && back.heading_sigma_rad.is_nan());
+        assert_eq!(back.flags, attitude.flags);
+        let aiding = AidingSample {
+            lat_rad: f(),
+            ref_heading_sigma_rad: f(),
+            flags: 3,
+            ..AidingSample::default()
+        };
+        assert_eq!(
+            AidingSample::decode(&encode(&aiding).unwrap()).unwrap(),
+            aiding
+        );
+    }
+
+    #[test]
+    fn decoding_is_strict_and_names_the_field() {
+        let good = encode(&AidingSample::default()).unwrap();
+        assert!(AidingSample::decode(&good).is_ok());
+        let missing = good.replace(r#""lat_rad":0.0,"#, "");
+        assert_eq!(
+            AidingSample::decode(&missing),
+            Err(DecodeError::Missing("lat_rad"))
+        );
+        let unknown = good.replace(r#""lat_rad""#, r#""latitude""#);
+        assert!(
+            matches!(AidingSample::decode(&unknown), Err(DecodeError::Unknown(k)) if k == "latitude")
+        );
+        let wrong = good.replace(r#""flags":0"#, r#""flags":-1"#);
+        assert!(matches!(
+            AidingSample::decode(&wrong),
+            Err(DecodeError::Field { field: "flags", .. })
+        ));
+        let short = encode(&EsgSample::default())
+            .unwrap()
+            .replace("[0.0,0.0,0.0]", "[0.0,0.0]");
+        assert!(matches!(
+            EsgSample::decode(&short),
+            Err(DecodeError::Field {
+                field: "h1_pickoff",
+                ..
+            })
+        ));
+        assert!(matches!(
+            EsgSample::decode("{"),
+            Err(DecodeError::Syntax(_))
+        ));
+        assert_eq!(EsgSample::decode("[1]"), Err(DecodeError::NotObject));
+    }
+
+    #[test]
+    fn the_schema_lists_every_field_as_required() {
+        let schema = EsgSample::json_schema();
+        let required = schema["required"].as_array().unwrap();
+        let text = encode(&EsgSample::default()).unwrap();
+        let v: Value = serde_json::from_str(&text).unwrap();
+        assert_eq!(required.len(), v.as_object().unwrap().len());
+        assert_eq!(schema["title"], "ssgc.EsgSample.v1");
+        assert_eq!(schema["properties"]["h1_pickoff"]["minItems"], 3);
+    }
+}

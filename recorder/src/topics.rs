@@ -1,0 +1,111 @@
+//! The topics a recording can hold: the publish-subscribe services of `bus-schema` with a known
+//! payload, one MCAP channel each, named after the service.
+//!
+//! ```
+//! use ssgc_recorder::topics::Kind;
+//!
+//! assert_eq!(Kind::parse_list("esg,aiding").unwrap(), vec![Kind::Esg, Kind::Aiding]);
+//! assert_eq!(Kind::from_service("ssgc/truth"), Some(Kind::Truth));
+//! assert!(Kind::parse_list("esg,control").is_err());
+//! ```
+
+use bus_schema::{qos, AidingSample, AttitudeSolution, EsgSample, StatusSample, TruthSample};
+
+use crate::json::Payload;
+
+/// One recordable topic.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Kind {
+    /// `ssgc/aiding` (ranked before ESG: the aiding of a step is published before its sample).
+    Aiding,
+    /// `ssgc/esg`.
+    Esg,
+    /// `ssgc/truth`.
+    Truth,
+    /// `ssgc/attitude`.
+    Attitude,
+    /// `ssgc/status`.
+    Status,
+}
+
+impl Kind {
+    /// Every topic, in the order of a step.
+    pub const ALL: [Kind; 5] = [
+        Kind::Aiding,
+        Kind::Esg,
+        Kind::Truth,
+        Kind::Attitude,
+        Kind::Status,
+    ];
+
+    /// The inputs of the service: what a replay publishes by default.
+    pub const INPUTS: [Kind; 2] = [Kind::Esg, Kind::Aiding];
+
+    /// The iceoryx2 service name, also the MCAP channel topic.
+    pub fn service(self) -> &'static str {
+        match self {
+            Kind::Esg => qos::ESG_SERVICE,
+            Kind::Aiding => qos::AIDING_SERVICE,
+            Kind::Truth => qos::TRUTH_SERVICE,
+            Kind::Attitude => qos::ATTITUDE_SERVICE,
+            Kind::Status => qos::STATUS_SERVICE,
+        }
+    }
+
+    /// The short name of the command lines (`esg`, `aiding`, …).
+    pub fn short(self) -> &'static str {
+        &self.service()["ssgc/".len()..]
+    }
+
+    /// The payload's schema name (its versioned type name).
+    pub fn schema_name(self) -> &'static str {
+        match self {
+            Kind::Esg => EsgSample::SCHEMA_NAME,
+            Kind::Aiding => AidingSample::SCHEMA_NAME,
+            Kind::Truth => TruthSample::SCHEMA_NAME,
+            Kind::Attitude => AttitudeSolution::SCHEMA_NAME,
+            Kind::Status => StatusSample::SCHEMA_NAME,
+        }
+    }
+
+    /// The JSON Schema of the payload.
+    pub fn schema(self) -> Vec<u8> {
+        use crate::json::schema_bytes;
+        match self {
+            Kind::Esg => schema_bytes::<EsgSample>(),
+            Kind::Aiding => schema_bytes::<AidingSample>(),
+            Kind::Truth => schema_bytes::<TruthSample>(),
+            Kind::Attitude => schema_bytes::<AttitudeSolution>(),
+            Kind::Status => schema_bytes::<StatusSample>(),
+        }
+    }
+
+    /// The topic of an iceoryx2 service name.
+    pub fn from_service(name: &str) -> Option<Kind> {
+        Self::ALL.into_iter().find(|k| k.service() == name)
+    }
+
+    /// The topic of a short name or a service name.
+    pub fn from_name(name: &str) -> Option<Kind> {
+        Self::ALL
+            .into_iter()
+            .find(|k| k.short() == name || k.service() == name)
+    }
+
+    /// A comma-separated list of topics (`esg,aiding`), without repeats, in the given order.
+    pub fn parse_list(list: &str) -> Result<Vec<Kind>, String> {
+        let mut kinds = Vec::new();
+        for name in list.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+            let kind = Kind::from_name(name).ok_or_else(|| {
+                format!("unknown service {name:?} (known: esg, aiding, truth, attitude, status)")
+            })?;
+            if !kinds.contains(&kind) {
+                kinds.push(kind);
+            }
+        }
+        if kinds.is_empty() {
+            return Err("empty service list".to_owned());
+        }
+        Ok(kinds)
+    }
+}
