@@ -12,6 +12,7 @@
 //! Exit codes: 0 finished; 1 runtime error (bus, disk); 2 usage error.
 
 use std::process::ExitCode;
+use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use bus_schema::ports::{self, OpenError, PubSubService};
@@ -262,9 +263,48 @@ fn main() -> ExitCode {
     }
 }
 
+/// What the receiving thread hands to the writing thread.
+enum ToWriter {
+    Add(Kind),
+    Batch(Vec<(u64, Recorded)>),
+}
+
+/// The writing thread: encodes and compresses off the receiving thread, so that draining the
+/// subscribers is never held up by the file. Returns the file size.
+fn spawn_writer(
+    mut writer: RecordingWriter,
+    rx: mpsc::Receiver<ToWriter>,
+) -> std::thread::JoinHandle<Result<u64, RecordingError>> {
+    std::thread::spawn(move || {
+        let mut last_flush = Instant::now();
+        let mut last_log_time = 0u64;
+        loop {
+            match rx.recv_timeout(FLUSH_INTERVAL) {
+                Ok(ToWriter::Add(kind)) => writer.add(kind)?,
+                Ok(ToWriter::Batch(batch)) => {
+                    for (recv, sample) in batch {
+                        // Receive times, made non-decreasing by the merge of a drain.
+                        last_log_time = last_log_time.max(recv);
+                        writer.write(&sample, last_log_time)?;
+                    }
+                }
+                Err(mpsc::RecvTimeoutError::Timeout) => {}
+                Err(mpsc::RecvTimeoutError::Disconnected) => break,
+            }
+            if last_flush.elapsed() >= FLUSH_INTERVAL {
+                writer.flush()?;
+                last_flush = Instant::now();
+            }
+        }
+        writer.finish()
+    })
+}
+
 fn run(cli: &Cli, mut stop: bool) -> Result<(), RunError> {
     let node = ports::node("ssgc-record")?;
-    let mut writer = RecordingWriter::create(&cli.out, cli.compression, "ssgc-record")?;
+    let writer = RecordingWriter::create(&cli.out, cli.compression, "ssgc-record")?;
+    let (tx, rx) = mpsc::channel();
+    let writing = spawn_writer(writer, rx);
     let mut taps = Taps {
         taps: Vec::new(),
         listeners: Vec::new(),
@@ -273,21 +313,19 @@ fn run(cli: &Cli, mut stop: bool) -> Result<(), RunError> {
     if let Some(kinds) = &cli.services {
         for &kind in kinds {
             let (tap, listener) = open_kind(&node, kind, true)?;
-            writer.add(kind)?;
+            let _ = tx.send(ToWriter::Add(kind));
             taps.taps.push(tap);
             taps.listeners.push(listener);
         }
     }
     let started = Instant::now();
-    let mut last_flush = Instant::now();
     let mut last_discovery: Option<Instant> = None;
-    let mut batch: Vec<(u64, Recorded)> = Vec::with_capacity(1024);
     let mut per_topic: Vec<Vec<(u64, Recorded)>> = Vec::new();
-    let mut last_log_time = 0u64;
     eprintln!(
         "ssgc-record: recording into {} (Ctrl-C to finish)",
         cli.out.display()
     );
+    let mut failed = false;
     while !stop {
         if cli.services.is_none()
             && last_discovery.is_none_or(|t| t.elapsed() >= DISCOVERY_INTERVAL)
@@ -300,7 +338,7 @@ fn run(cli: &Cli, mut stop: bool) -> Result<(), RunError> {
                 }
                 match open_kind(&node, kind, false) {
                     Ok((tap, listener)) => {
-                        writer.add(kind)?;
+                        let _ = tx.send(ToWriter::Add(kind));
                         eprintln!("ssgc-record: recording {}", kind.service());
                         taps.taps.push(tap);
                         taps.listeners.push(listener);
@@ -336,7 +374,6 @@ fn run(cli: &Cli, mut stop: bool) -> Result<(), RunError> {
         let _tick = waitset
             .attach_interval(TICK)
             .map_err(|e| RunError::Bus(format!("cannot attach an interval: {e:?}")))?;
-        let topology = taps.taps.len();
         loop {
             let result = waitset
                 .wait_and_process_once(|_| CallbackProgression::Continue)
@@ -350,32 +387,33 @@ fn run(cli: &Cli, mut stop: bool) -> Result<(), RunError> {
             for l in &taps.listeners {
                 let _ = l.try_wait(|_| {});
             }
+            let mut batch = Vec::new();
             drain_all(&mut taps.taps, &mut per_topic, &mut batch)?;
-            for (recv, sample) in batch.drain(..) {
-                last_log_time = last_log_time.max(recv);
-                writer.write(&sample, last_log_time)?;
+            if !batch.is_empty() && tx.send(ToWriter::Batch(batch)).is_err() {
+                // The writer stopped on an error: its result says which.
+                failed = true;
+                stop = true;
             }
             if cli.duration.is_some_and(|d| started.elapsed() >= d) {
                 stop = true;
             }
-            if last_flush.elapsed() >= FLUSH_INTERVAL {
-                writer.flush()?;
-                last_flush = Instant::now();
-            }
             let rediscover = cli.services.is_none()
                 && last_discovery.is_some_and(|t| t.elapsed() >= DISCOVERY_INTERVAL);
-            if stop || rediscover || taps.taps.len() != topology {
+            if stop || rediscover {
                 break;
             }
         }
     }
     // Whatever arrived meanwhile.
-    drain_all(&mut taps.taps, &mut per_topic, &mut batch)?;
-    for (recv, sample) in batch.drain(..) {
-        last_log_time = last_log_time.max(recv);
-        writer.write(&sample, last_log_time)?;
+    if !failed {
+        let mut batch = Vec::new();
+        drain_all(&mut taps.taps, &mut per_topic, &mut batch)?;
+        let _ = tx.send(ToWriter::Batch(batch));
     }
-    let bytes = writer.finish()?;
+    drop(tx);
+    let bytes = writing
+        .join()
+        .map_err(|_| RunError::Bus("the writing thread panicked".to_owned()))??;
     let wall = started.elapsed().as_secs_f64();
     println!(
         "recorded {} in {wall:.1} s: {bytes} bytes",
