@@ -87,6 +87,36 @@ struct Counts {
     missed: u64,
     /// Times `seq` went back (a restarted publisher).
     restarts: u64,
+    /// Copies of a sample already recorded, dropped (see [`Recent`]).
+    duplicates: u64,
+}
+
+/// The `(seq, publish_mono_ns)` of the last samples of a topic. A lossless producer sends a
+/// sample again while a subscriber is still connecting ([`bus_schema::lockstep::send_lossless`]),
+/// so a subscriber already connected gets it twice: the copy has the same stamp, a restarted
+/// producer's sample another one.
+struct Recent {
+    keys: [(u64, u64); 256],
+    next: usize,
+}
+
+impl Recent {
+    fn new() -> Self {
+        Self {
+            keys: [(u64::MAX, u64::MAX); 256],
+            next: 0,
+        }
+    }
+
+    /// True if the sample was seen; otherwise remembers it.
+    fn seen(&mut self, key: (u64, u64)) -> bool {
+        if self.keys.contains(&key) {
+            return true;
+        }
+        self.keys[self.next] = key;
+        self.next = (self.next + 1) % self.keys.len();
+        false
+    }
 }
 
 impl Counts {
@@ -106,6 +136,7 @@ trait Recordable: Topic {
     const KIND: Kind;
     fn wrap(self) -> Recorded;
     fn seq(&self) -> u64;
+    fn stamp(&self) -> u64;
 }
 
 macro_rules! recordable {
@@ -117,6 +148,9 @@ macro_rules! recordable {
             }
             fn seq(&self) -> u64 {
                 self.seq
+            }
+            fn stamp(&self) -> u64 {
+                self.publish_mono_ns
             }
         }
     )*};
@@ -136,6 +170,7 @@ struct TypedTap<T: Recordable> {
     subscriber: Subscriber<ipc::Service, T, ()>,
     _service: PubSubService<ipc::Service, T>,
     counts: Counts,
+    recent: Recent,
 }
 
 impl<T: Recordable> Tap for TypedTap<T> {
@@ -147,6 +182,10 @@ impl<T: Recordable> Tap for TypedTap<T> {
             match self.subscriber.receive() {
                 Ok(Some(sample)) => {
                     let value = *sample;
+                    if self.recent.seen((value.seq(), value.stamp())) {
+                        self.counts.duplicates += 1;
+                        continue;
+                    }
                     self.counts.add(value.seq());
                     out.push((utc_now_ns(), value.wrap()));
                 }
@@ -177,6 +216,7 @@ fn open_tap<T: Recordable>(
         subscriber,
         _service: service,
         counts: Counts::default(),
+        recent: Recent::new(),
     };
     Ok((Box::new(tap), listener))
 }
@@ -428,11 +468,12 @@ fn run(cli: &Cli, mut stop: bool) -> Result<(), RunError> {
             None => "no sample".to_owned(),
         };
         println!(
-            "{}: received {} ({range}), missed {}, publisher restarts {}",
+            "{}: received {} ({range}), missed {}, publisher restarts {}, re-sent copies dropped {}",
             tap.kind().service(),
             c.received,
             c.missed,
-            c.restarts
+            c.restarts,
+            c.duplicates
         );
     }
     Ok(())

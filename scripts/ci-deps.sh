@@ -1,0 +1,10 @@
+#!/usr/bin/env bash
+# Test dependencies from outside cargo, installed by .ci/run before the build. One block per
+# tool; each installs only when missing.
+set -euo pipefail
+
+# recorder: PyPI's mcap package, the independent reader that recorder/tests/record_replay.rs
+# runs (scripts/check_mcap.py).
+if ! python3 -c "import mcap" 2>/dev/null; then
+    python3 -m pip install --quiet mcap || python3 -m pip install --quiet --break-system-packages mcap
+fi
