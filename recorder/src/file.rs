@@ -49,6 +49,8 @@ pub const SCHEMA_ENCODING: &str = "jsonschema";
 pub const PROFILE: &str = "";
 
 /// One typed sample of a recording.
+// Copies of fixed-size payloads: boxing the status would allocate per sample.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Recorded {
     /// `ssgc/esg`.

@@ -133,8 +133,11 @@ fn wait_for_processed(node: &Node<ipc::Service>, esg: u64, aiding: u64) -> Statu
     panic!("the service did not report {esg} ESG / {aiding} aiding processed: {last:?}");
 }
 
-/// Samples per topic and first/last `t_ns` of the complete messages of a recording.
-fn census(path: &Path) -> (Vec<(Kind, u64, u64, u64)>, Option<RecordingError>) {
+/// Per topic: samples, first and last `t_ns`.
+type Census = Vec<(Kind, u64, u64, u64)>;
+
+/// The census of the complete messages of a recording, and the error that ended it.
+fn census(path: &Path) -> (Census, Option<RecordingError>) {
     let recording = Recording::open(path).expect("recording");
     let mut out: Vec<(Kind, u64, u64, u64)> = Vec::new();
     for entry in recording.entries() {
@@ -355,7 +358,7 @@ fn assert_refused(out: &Output, words: &str) {
 
 /// A small recording written through the library: `n` steps of the scenario.
 fn small_recording(path: &Path, n: usize) {
-    let scenario = Scenario::load(&workspace(SCENARIO)).unwrap();
+    let scenario = Scenario::load(workspace(SCENARIO)).unwrap();
     let mut w =
         ssgc_recorder::RecordingWriter::create(path, ssgc_recorder::Compression::Zstd, "test")
             .unwrap();
@@ -447,7 +450,7 @@ fn bad_files_are_refused_with_one_line_and_a_torn_one_replays_its_complete_messa
         "{error:?}"
     );
     let esg = count_of(&counts, Kind::Esg);
-    assert!(esg >= 1500 && esg < 3000, "{esg}");
+    assert!((1500..3000).contains(&esg), "{esg}");
     let out = replay_output(&torn, &["--speed", "1000"], &bus);
     let (stdout, stderr) = (
         String::from_utf8_lossy(&out.stdout),
@@ -463,7 +466,7 @@ fn bad_files_are_refused_with_one_line_and_a_torn_one_replays_its_complete_messa
 fn a_csv_log_imported_is_replayed_into_the_service() {
     let _serial = LOCKSTEP.lock().unwrap_or_else(|p| p.into_inner());
     let dir = temp_dir("import");
-    let scenario = Scenario::load(&workspace(SCENARIO)).unwrap();
+    let scenario = Scenario::load(workspace(SCENARIO)).unwrap();
     let steps = 6000usize;
     let mut esg_csv = String::from(
         "# ESG log\nt_ns,h1_x,h1_y,h1_z,case_angle_rad,mount_azimuth_rad,mount_tilt_rad,roll_rad,pitch_rad,f_x,f_y,f_z\n",

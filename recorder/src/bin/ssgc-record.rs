@@ -33,6 +33,14 @@ const DISCOVERY_INTERVAL: Duration = Duration::from_millis(500);
 const FLUSH_INTERVAL: Duration = Duration::from_secs(1);
 /// The longest sleep without an event (for the checks above).
 const TICK: Duration = Duration::from_millis(100);
+/// How often the writing thread takes what was received.
+const WRITE_INTERVAL: Duration = Duration::from_millis(50);
+/// A drain that took fewer samples than this is not under lockstep pressure: the next wait is
+/// put off by [`COALESCE`], so that a 100 Hz stream is drained in groups (the buffers hold
+/// 160 ms of attitude and 640 ms of ESG at 100 Hz).
+const SMALL_DRAIN: usize = 8;
+/// See [`SMALL_DRAIN`].
+const COALESCE: Duration = Duration::from_millis(20);
 
 struct Cli {
     out: std::path::PathBuf,
@@ -318,18 +326,26 @@ fn spawn_writer(
     std::thread::spawn(move || {
         let mut last_flush = Instant::now();
         let mut last_log_time = 0u64;
-        loop {
-            match rx.recv_timeout(FLUSH_INTERVAL) {
-                Ok(ToWriter::Add(kind)) => writer.add(kind)?,
-                Ok(ToWriter::Batch(batch)) => {
-                    for (recv, sample) in batch {
-                        // Receive times, made non-decreasing by the merge of a drain.
-                        last_log_time = last_log_time.max(recv);
-                        writer.write(&sample, last_log_time)?;
+        let mut open = true;
+        while open {
+            // Woken by a timer, not per batch: a few wake-ups a second at the working rate.
+            std::thread::sleep(WRITE_INTERVAL);
+            loop {
+                match rx.try_recv() {
+                    Ok(ToWriter::Add(kind)) => writer.add(kind)?,
+                    Ok(ToWriter::Batch(batch)) => {
+                        for (recv, sample) in batch {
+                            // Receive times, made non-decreasing by the merge of a drain.
+                            last_log_time = last_log_time.max(recv);
+                            writer.write(&sample, last_log_time)?;
+                        }
+                    }
+                    Err(mpsc::TryRecvError::Empty) => break,
+                    Err(mpsc::TryRecvError::Disconnected) => {
+                        open = false;
+                        break;
                     }
                 }
-                Err(mpsc::RecvTimeoutError::Timeout) => {}
-                Err(mpsc::RecvTimeoutError::Disconnected) => break,
             }
             if last_flush.elapsed() >= FLUSH_INTERVAL {
                 writer.flush()?;
@@ -429,6 +445,7 @@ fn run(cli: &Cli, mut stop: bool) -> Result<(), RunError> {
             }
             let mut batch = Vec::new();
             drain_all(&mut taps.taps, &mut per_topic, &mut batch)?;
+            let small = batch.len() < SMALL_DRAIN;
             if !batch.is_empty() && tx.send(ToWriter::Batch(batch)).is_err() {
                 // The writer stopped on an error: its result says which.
                 failed = true;
@@ -441,6 +458,9 @@ fn run(cli: &Cli, mut stop: bool) -> Result<(), RunError> {
                 && last_discovery.is_some_and(|t| t.elapsed() >= DISCOVERY_INTERVAL);
             if stop || rediscover {
                 break;
+            }
+            if small {
+                std::thread::sleep(COALESCE);
             }
         }
     }
