@@ -8,7 +8,7 @@
 //! publishes them); `log_time` = `publish_time` = `t_ns`.
 //!
 //! ```
-//! use ssgc_recorder::import::{parse_aiding, parse_esg};
+//! use ssgc_recorder::import::parse_esg;
 //!
 //! let esg = "t_ns,h1_x,h1_y,h1_z,case_angle_rad,mount_azimuth_rad,mount_tilt_rad,roll_rad,pitch_rad,f_x,f_y,f_z\n\
 //!            1000,0,0,1,0.1,0.2,0,0.01,0.02,0,0,-9.81\n";
@@ -18,7 +18,6 @@
 //! let bad = esg.replace("0.1,0.2", "0.1,x");
 //! let e = parse_esg("esg.csv", bad.as_bytes()).unwrap_err();
 //! assert_eq!(e.to_string(), "esg.csv:2: column 6 (mount_azimuth_rad): \"x\" is not a number");
-//! # let _ = parse_aiding;
 //! ```
 
 use std::io::Read;
