@@ -13,6 +13,7 @@
 //! | [`payloads`] | readings and truth → bus payloads |
 //! | [`truth_csv`], [`truth_file`] | `truth.csv` |
 pub mod motion;
+pub mod pacing;
 pub mod payloads;
 pub mod scenario;
 pub mod sensors;
