@@ -56,8 +56,8 @@ pub use control::{
     CONTROL_MESSAGE_LEN,
 };
 pub use payloads::{
-    AidingSample, AttitudeSolution, EsgSample, Mode, ModeReason, StatusSample, TruthSample,
-    COEFFICIENT_NAMES, MODE_CALIBRATION, MODE_CORRECTION, MODE_INIT,
+    AidingSample, AttitudeSolution, EsgSample, Mode, ModeReason, StatusSample, StreamSource,
+    TruthSample, COEFFICIENT_NAMES, MODE_CALIBRATION, MODE_CORRECTION, MODE_INIT,
 };
 pub use ports::OpenError;
 pub use qos::Topic;

@@ -220,7 +220,7 @@ impl AttitudeSolution {
 /// The service's health and estimates at 1 Hz.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("ssgc.StatusSample.v1")]
+#[type_name("ssgc.StatusSample.v2")]
 pub struct StatusSample {
     /// Sequence number, +1 per sample.
     pub seq: u64,
@@ -285,6 +285,56 @@ pub struct StatusSample {
     pub innovation_z: [f64; 2],
     /// Normalized innovation squared of the last update.
     pub nis: f64,
+    /// The process the ESG samples are taken from (empty before the first sample).
+    pub esg_source: StreamSource,
+    /// The process the aiding messages are taken from.
+    pub aiding_source: StreamSource,
+    /// Jumps of the ESG producer's clock taken (restarted producer, stepped clock).
+    pub clock_jumps: u64,
+}
+
+/// The producer a stream is taken from: its node name (truncated to [`StreamSource::NAME_CAP`]
+/// bytes) and pid; all zero while unknown.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
+pub struct StreamSource {
+    /// The pid of the producer's process (0: unknown).
+    pub pid: u32,
+    /// Bytes of `name` in use.
+    pub name_len: u32,
+    /// The node name, UTF-8.
+    pub name: [u8; StreamSource::NAME_CAP],
+}
+
+impl StreamSource {
+    /// Room for the node name, bytes.
+    pub const NAME_CAP: usize = 32;
+
+    /// The source `name` (cut at a character boundary to fit) of process `pid`.
+    pub fn new(name: &str, pid: u32) -> Self {
+        let mut len = name.len().min(Self::NAME_CAP);
+        while !name.is_char_boundary(len) {
+            len -= 1;
+        }
+        let mut bytes = [0; Self::NAME_CAP];
+        bytes[..len].copy_from_slice(&name.as_bytes()[..len]);
+        Self {
+            pid,
+            name_len: len as u32,
+            name: bytes,
+        }
+    }
+
+    /// The node name ("" when unknown or not UTF-8).
+    pub fn name(&self) -> &str {
+        let len = (self.name_len as usize).min(Self::NAME_CAP);
+        core::str::from_utf8(&self.name[..len]).unwrap_or("")
+    }
+
+    /// True once a source was recorded.
+    pub fn is_known(&self) -> bool {
+        self.pid != 0 || self.name_len != 0
+    }
 }
 
 impl StatusSample {
@@ -411,7 +461,22 @@ mod tests {
         assert_eq!(name::<AidingSample>(), "ssgc.AidingSample.v1");
         assert_eq!(name::<TruthSample>(), "ssgc.TruthSample.v1");
         assert_eq!(name::<AttitudeSolution>(), "ssgc.AttitudeSolution.v1");
-        assert_eq!(name::<StatusSample>(), "ssgc.StatusSample.v1");
+        assert_eq!(name::<StatusSample>(), "ssgc.StatusSample.v2");
+    }
+
+    #[test]
+    fn stream_sources_keep_whole_characters() {
+        let s = StreamSource::new("ssgc-sim", 42);
+        assert_eq!((s.name(), s.pid, s.is_known()), ("ssgc-sim", 42, true));
+        assert!(!StreamSource::default().is_known());
+        let long = "é".repeat(20); // 40 bytes: cut to 32, a boundary
+        assert_eq!(StreamSource::new(&long, 1).name(), "é".repeat(16));
+        let bad = StreamSource {
+            name_len: 99,
+            name: [0xff; StreamSource::NAME_CAP],
+            ..StreamSource::default()
+        };
+        assert_eq!(bad.name(), "");
     }
 
     #[test]

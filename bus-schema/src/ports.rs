@@ -23,7 +23,8 @@ use core::time::Duration;
 use std::sync::Once;
 
 use iceoryx2::config::Config;
-use iceoryx2::node::NodeCreationFailure;
+use iceoryx2::identifiers::UniqueNodeId;
+use iceoryx2::node::{NodeCreationFailure, NodeState, NodeView};
 use iceoryx2::port::client::Client;
 use iceoryx2::port::listener::{Listener, ListenerCreateError};
 use iceoryx2::port::notifier::{Notifier, NotifierCreateError};
@@ -136,7 +137,18 @@ pub enum OpenError {
         /// The cause.
         source: RequestResponseOpenOrCreateError,
     },
-    /// A publisher could not be created (e.g. more than `max_publishers`).
+    /// The stream already has its producer (a live publisher or control server): one producer
+    /// per stream, so a second one is refused at start.
+    #[error(
+        "{service} already has its producer: {holder}; stop it first (one producer per stream)"
+    )]
+    Taken {
+        /// The service name.
+        service: String,
+        /// Who holds it: node name and pid.
+        holder: String,
+    },
+    /// A publisher could not be created.
     #[error("cannot create a publisher on {service}: {source}")]
     Publisher {
         /// The service name.
@@ -187,6 +199,13 @@ pub enum OpenError {
     },
 }
 
+impl OpenError {
+    /// True if the stream already has its producer ([`OpenError::Taken`]).
+    pub fn is_taken(&self) -> bool {
+        matches!(self, OpenError::Taken { .. })
+    }
+}
+
 /// Installs iceoryx2's signal capture now (SIGINT, SIGTERM and the other non-fatal signals
 /// are recorded instead of killing the process); true if SIGINT or SIGTERM is already pending.
 ///
@@ -199,15 +218,52 @@ pub fn capture_termination_signals() -> bool {
 }
 
 /// Sets the iceoryx2 log level from `IOX2_LOG_LEVEL`, else to `Error`, so that warnings such as
-/// "No config file was loaded" stay quiet by default. Runs once per process; [`node`] calls it.
+/// "No config file was loaded" stay quiet by default, and, when stderr is not a terminal (a log
+/// file), replaces iceoryx2's console logger (ANSI colours always) by a plain one. Runs once
+/// per process; [`node`] calls it.
 pub fn init_logging() {
     static INIT: Once = Once::new();
-    INIT.call_once(|| set_log_level_from_env_or(LogLevel::Error));
+    INIT.call_once(|| {
+        use std::io::IsTerminal;
+        set_log_level_from_env_or(LogLevel::Error);
+        if !std::io::stderr().is_terminal() {
+            static PLAIN: PlainLogger = PlainLogger;
+            set_logger(&PLAIN);
+        }
+    });
+}
+
+/// iceoryx2's log lines without colour codes: `iceoryx2 <level>: <origin>: <message>`.
+struct PlainLogger;
+
+impl iceoryx2_log::Log for PlainLogger {
+    fn log(
+        &self,
+        log_level: LogLevel,
+        origin: core::fmt::Arguments,
+        formatted_message: core::fmt::Arguments,
+    ) {
+        eprintln!("iceoryx2 {log_level:?}: {origin}: {formatted_message}");
+    }
 }
 
 /// An `ipc::Service` node named `name` (see [`node_for`]).
 pub fn node(name: &str) -> Result<Node<ipc::Service>, OpenError> {
     node_for::<ipc::Service>(name)
+}
+
+/// The iceoryx2 config of this process's bus: the global one, with the resource prefix of
+/// [`PREFIX_ENV`] when set.
+pub fn bus_config() -> Result<Config, OpenError> {
+    let mut config = Config::global_config().clone();
+    if let Ok(prefix) = std::env::var(PREFIX_ENV) {
+        config.global.prefix =
+            FileName::new(prefix.as_bytes()).map_err(|source| OpenError::Prefix {
+                prefix: prefix.clone(),
+                source,
+            })?;
+    }
+    Ok(config)
 }
 
 /// A node named `name` for service type `S`, after [`init_logging`]. With [`PREFIX_ENV`] set it
@@ -219,19 +275,115 @@ pub fn node_for<S: Service>(name: &str) -> Result<Node<S>, OpenError> {
         source,
     })?;
     let mut builder = NodeBuilder::new().name(&node_name);
-    if let Ok(prefix) = std::env::var(PREFIX_ENV) {
-        let mut config = Config::global_config().clone();
-        config.global.prefix =
-            FileName::new(prefix.as_bytes()).map_err(|source| OpenError::Prefix {
-                prefix: prefix.clone(),
-                source,
-            })?;
-        builder = builder.config(&config);
+    if std::env::var_os(PREFIX_ENV).is_some() {
+        builder = builder.config(&bus_config()?);
     }
     builder.create::<S>().map_err(|source| OpenError::Node {
         name: name.to_owned(),
         source,
     })
+}
+
+/// A process on the bus, as far as iceoryx2's node registry tells.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct NodeIdentity {
+    /// The node name ("?" when its details cannot be read).
+    pub name: String,
+    /// The pid of its process, if known.
+    pub pid: Option<u32>,
+}
+
+impl core::fmt::Display for NodeIdentity {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self.pid {
+            Some(pid) => write!(f, "node {:?} (pid {pid})", self.name),
+            None => write!(f, "node {:?} (pid unknown)", self.name),
+        }
+    }
+}
+
+/// The name and pid of node `id`, looked up in the node registry of [`bus_config`]; the pid
+/// also comes from the id itself. Allocates: for start-up and rare events only.
+pub fn identify_node<S: Service>(id: &UniqueNodeId) -> NodeIdentity {
+    let mut found = NodeIdentity {
+        name: "?".to_owned(),
+        pid: id
+            .pid::<S>()
+            .ok()
+            .and_then(|p| u32::try_from(p.value()).ok()),
+    };
+    let Ok(config) = bus_config() else {
+        return found;
+    };
+    let _ = Node::<S>::list(&config, |state| {
+        let details = match &state {
+            NodeState::Alive(v) if v.id() == id => v.details(),
+            NodeState::Dead(v) if v.id() == id => v.details(),
+            _ => return CallbackProgression::Continue,
+        };
+        if let Some(d) = details {
+            found.name = d.name().to_string();
+            found.pid = u32::try_from(d.process_id().value()).ok().or(found.pid);
+        }
+        CallbackProgression::Stop
+    });
+    found
+}
+
+/// The node of publisher `publisher` on `service`, if it is registered there.
+pub fn publisher_node<S: Service, T: Topic>(
+    service: &PubSubService<S, T>,
+    publisher: &iceoryx2::identifiers::UniquePublisherId,
+) -> Option<UniqueNodeId> {
+    let mut node = None;
+    service.dynamic_config().list_publishers(|d| {
+        if d.publisher_id == *publisher {
+            node = Some(d.node_id);
+            CallbackProgression::Stop
+        } else {
+            CallbackProgression::Continue
+        }
+    });
+    node
+}
+
+/// The nodes holding the publishers of `service`, for the refusal line.
+fn publisher_holders<S: Service, T: Topic>(service: &PubSubService<S, T>) -> String {
+    let mut nodes = Vec::new();
+    service.dynamic_config().list_publishers(|d| {
+        nodes.push(d.node_id);
+        CallbackProgression::Continue
+    });
+    describe_holders::<S>(&nodes)
+}
+
+fn describe_holders<S: Service>(nodes: &[UniqueNodeId]) -> String {
+    if nodes.is_empty() {
+        return "a process that left meanwhile".to_owned();
+    }
+    nodes
+        .iter()
+        .map(|id| identify_node::<S>(id).to_string())
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// The error of a failed publisher creation on `service`: [`OpenError::Taken`], naming the
+/// holder, when the service already has its producer.
+pub fn publisher_error<S: Service, T: Topic>(
+    service: &PubSubService<S, T>,
+    source: PublisherCreateError,
+) -> OpenError {
+    match source {
+        PublisherCreateError::ExceedsMaxSupportedPublishers => OpenError::Taken {
+            service: service.name().to_string(),
+            holder: publisher_holders(service),
+        },
+        source => OpenError::Publisher {
+            service: service.name().to_string(),
+            source,
+        },
+    }
 }
 
 fn service_name(name: &str) -> Result<ServiceName, OpenError> {
@@ -308,10 +460,9 @@ pub fn publisher<S: Service, T: Topic>(
             }
         });
     }
-    builder.create().map_err(|source| OpenError::Publisher {
-        service: service.name().to_string(),
-        source,
-    })
+    builder
+        .create()
+        .map_err(|source| publisher_error(service, source))
 }
 
 /// A subscriber with the topic's buffer that asks for the whole history (the latest sample
@@ -423,9 +574,22 @@ pub fn control_server<S: Service>(
     service
         .server_builder()
         .create()
-        .map_err(|source| OpenError::Server {
-            service: service.name().to_string(),
-            source,
+        .map_err(|source| match source {
+            ServerCreateError::ExceedsMaxSupportedServers => {
+                let mut nodes = Vec::new();
+                service.dynamic_config().list_servers(|d| {
+                    nodes.push(d.node_id);
+                    CallbackProgression::Continue
+                });
+                OpenError::Taken {
+                    service: service.name().to_string(),
+                    holder: describe_holders::<S>(&nodes),
+                }
+            }
+            source => OpenError::Server {
+                service: service.name().to_string(),
+                source,
+            },
         })
 }
 

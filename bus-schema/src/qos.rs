@@ -89,8 +89,10 @@ pub struct PubSubQos {
     pub safe_overflow: bool,
 }
 
-/// Publishers per topic: one producer, plus room for test injectors and restarts.
-pub const MAX_PUBLISHERS: usize = 4;
+/// Publishers per topic: one producer at a time. A second producer is refused at start
+/// (`ExceedsMaxSupportedPublishers`); a restarted one takes the place of a dead one once
+/// iceoryx2's dead-node cleanup (at every node creation) has removed its ports.
+pub const MAX_PUBLISHERS: usize = 1;
 /// Subscribers per topic.
 pub const MAX_SUBSCRIBERS: usize = 16;
 /// Nodes per service.
@@ -159,7 +161,7 @@ pub struct ControlQos {
     pub service: &'static str,
     /// Name of the event service next to it.
     pub event: &'static str,
-    /// Servers admitted (one service, one spare for restarts).
+    /// Servers admitted: one service at a time (as [`MAX_PUBLISHERS`]).
     pub max_servers: usize,
     /// Clients admitted.
     pub max_clients: usize,
@@ -175,7 +177,7 @@ pub struct ControlQos {
 pub const CONTROL: ControlQos = ControlQos {
     service: CONTROL_SERVICE,
     event: CONTROL_EVENT,
-    max_servers: 2,
+    max_servers: 1,
     max_clients: MAX_SUBSCRIBERS,
     max_nodes: MAX_NODES,
     max_active_requests_per_client: 4,
@@ -216,6 +218,11 @@ mod tests {
             assert!(q.history_size <= q.subscriber_buffer_size);
         }
         assert_eq!(CONTROL.event, format!("{}/event", CONTROL.service));
+        // One producer per stream.
+        for q in [ESG, AIDING, TRUTH, ATTITUDE, STATUS] {
+            assert_eq!(q.max_publishers, 1, "{}", q.service);
+        }
+        assert_eq!(CONTROL.max_servers, 1);
         assert_eq!(deadline_for_rate(100.0), Duration::from_millis(20));
     }
 }

@@ -142,11 +142,14 @@ pub enum RejectReason {
     UnknownFlags = 8,
     /// Anything else (unknown mode code, a state the service refuses, …).
     Other = 9,
+    /// From a publisher other than the one the service takes the stream from, while that one
+    /// lives: never used.
+    ForeignPublisher = 10,
 }
 
 impl RejectReason {
     /// Number of reasons: the length of `StatusSample::rejected`.
-    pub const COUNT: usize = 10;
+    pub const COUNT: usize = 11;
     /// All reasons in index order.
     pub const ALL: [RejectReason; Self::COUNT] = [
         RejectReason::NonFinite,
@@ -159,6 +162,7 @@ impl RejectReason {
         RejectReason::DuplicateSeq,
         RejectReason::UnknownFlags,
         RejectReason::Other,
+        RejectReason::ForeignPublisher,
     ];
 
     /// Index into `StatusSample::rejected`.
@@ -184,6 +188,7 @@ impl RejectReason {
             RejectReason::DuplicateSeq => "duplicate_seq",
             RejectReason::UnknownFlags => "unknown_flags",
             RejectReason::Other => "other",
+            RejectReason::ForeignPublisher => "foreign_publisher",
         }
     }
 }

@@ -16,7 +16,7 @@
 
 use std::time::Duration;
 
-use bus_schema::{ModeReason, RejectReason, StatusSample, COEFFICIENT_NAMES};
+use bus_schema::{ModeReason, RejectReason, StatusSample, StreamSource, COEFFICIENT_NAMES};
 use serde_json::{json, Map, Value};
 
 use crate::bus::{client_node, BusError, Feed};
@@ -56,6 +56,23 @@ fn rejected_nonzero(s: &StatusSample) -> Vec<(&'static str, u64)> {
         .collect()
 }
 
+/// `node "ssgc-sim" (pid 1234)`, or `none yet`.
+fn source_text(s: &StreamSource) -> String {
+    if s.is_known() {
+        format!("node {:?} (pid {})", s.name(), s.pid)
+    } else {
+        "none yet".to_owned()
+    }
+}
+
+fn source_json(s: &StreamSource) -> Value {
+    if s.is_known() {
+        json!({"node": s.name(), "pid": s.pid})
+    } else {
+        Value::Null
+    }
+}
+
 /// The status as text, several lines, each ending in `\n`.
 pub fn status_text(s: &StatusSample) -> String {
     let mut out = String::new();
@@ -81,6 +98,11 @@ pub fn status_text(s: &StatusSample) -> String {
         line("heading unavailable".to_owned());
     }
     line(format!(
+        "sources  esg {}  aiding {}",
+        source_text(&s.esg_source),
+        source_text(&s.aiding_source)
+    ));
+    line(format!(
         "processed  esg {}  aiding {}   missed  esg {}  aiding {}   stale events  esg {}  aiding {}",
         s.esg_processed,
         s.aiding_processed,
@@ -97,10 +119,11 @@ pub fn status_text(s: &StatusSample) -> String {
         format!(" ({})", parts.join(", "))
     };
     line(format!(
-        "rejected {}{detail}   deadline misses {}   gated innovations {}",
+        "rejected {}{detail}   deadline misses {}   gated innovations {}   clock jumps {}",
         s.rejected_total(),
         s.deadline_misses,
-        s.gated_innovations
+        s.gated_innovations,
+        s.clock_jumps
     ));
     line(format!(
         "cycle time µs  step p50 {:.1} p99 {:.1} max {:.1}   update p50 {:.1} p99 {:.1} max {:.1}",
@@ -175,6 +198,7 @@ pub fn status_json(s: &StatusSample) -> Value {
         "t_ns": s.t_ns,
         "heading_rad": s.heading_rad,
         "heading_sigma_rad": s.heading_sigma_rad,
+        "sources": {"esg": source_json(&s.esg_source), "aiding": source_json(&s.aiding_source)},
         "counters": {
             "esg_processed": s.esg_processed,
             "aiding_processed": s.aiding_processed,
@@ -186,6 +210,7 @@ pub fn status_json(s: &StatusSample) -> Value {
             "aiding_stale_events": s.aiding_stale_events,
             "deadline_misses": s.deadline_misses,
             "gated_innovations": s.gated_innovations,
+            "clock_jumps": s.clock_jumps,
         },
         "cycle_time_us": {
             "step": {"p50": us(s.step_p50_ns), "p99": us(s.step_p99_ns), "max": us(s.step_max_ns)},

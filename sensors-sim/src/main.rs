@@ -9,7 +9,8 @@
 //!
 //! Exit codes: 0 finished or stopped by SIGINT/SIGTERM; 1 runtime error (no subscriber at
 //! `--speed max`, a consumer that stopped reading, a bug); 2 usage or input error (options,
-//! scenario file, truth file path). Every error is one line on stderr.
+//! scenario file, truth file path, another simulator holding `ssgc/esg`, `ssgc/aiding` or
+//! `ssgc/truth`). Every error is one line on stderr.
 
 mod cli;
 mod pacing;
@@ -87,6 +88,8 @@ impl RunError {
     fn exit_code(&self) -> u8 {
         match self {
             RunError::Scenario(_) | RunError::TruthFile(TruthFileError::Create { .. }) => 2,
+            // Another simulator holds a stream: refused, as a user error.
+            RunError::Open(e) if e.is_taken() => 2,
             _ => 1,
         }
     }

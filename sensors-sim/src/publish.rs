@@ -183,10 +183,7 @@ fn lossless_publisher<T: Topic>(
             }
         })
         .create()
-        .map_err(|source| OpenError::Publisher {
-            service: service.name().to_string(),
-            source,
-        })
+        .map_err(|source| ports::publisher_error(service, source))
 }
 
 /// The simulator's node and its three topics (ports are dropped before the node).

@@ -1,5 +1,6 @@
 //! `ssgc-service`: see [`ssgc_service::shell`]. Turns every error into one line on stderr and
-//! an exit code (2: bad option or file, 1: failure while running, 0: stopped by a signal).
+//! an exit code (2: bad option or file, or another service holds a stream; 1: failure while
+//! running; 0: stopped by a signal).
 
 use std::process::ExitCode;
 
@@ -33,10 +34,12 @@ fn main() -> ExitCode {
 
 /// `tracing` to stderr, filtered by `RUST_LOG` (default `info`).
 fn init_tracing() {
+    use std::io::IsTerminal;
     use tracing_subscriber::EnvFilter;
     let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info"));
     tracing_subscriber::fmt()
         .with_env_filter(filter)
+        .with_ansi(std::io::stderr().is_terminal())
         .with_writer(std::io::stderr)
         .init();
 }

@@ -16,7 +16,7 @@
 //! # }
 //! ```
 
-use bus_schema::ports::{self, ControlServer, OpenError};
+use bus_schema::ports::{self, ControlServer, OpenError, PubSubService};
 use bus_schema::{qos, AidingSample, AttitudeSolution, EsgSample, StatusSample};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
@@ -71,6 +71,10 @@ pub struct Bus {
     pub status_event: Notifier<ipc::Service>,
     /// `ssgc/control`.
     pub control: ControlServer<ipc::Service>,
+    /// The `ssgc/esg` service (its publishers: who the samples come from).
+    pub esg_service: PubSubService<ipc::Service, EsgSample>,
+    /// The `ssgc/aiding` service.
+    pub aiding_service: PubSubService<ipc::Service, AidingSample>,
     node: Node<ipc::Service>,
 }
 
@@ -83,15 +87,20 @@ impl Bus {
     }
 
     /// Opens every port on `node` (e.g. a node with its own resource prefix, in tests).
+    ///
+    /// The produced streams come first: a second service is refused ([`OpenError::Taken`])
+    /// before it subscribes to anything, so the running pipeline never waits for it.
     pub fn on_node(node: Node<ipc::Service>) -> Result<Bus, OpenError> {
-        let esg = ports::subscriber(&ports::open::<_, EsgSample>(&node)?)?;
-        let aiding = ports::subscriber(&ports::open::<_, AidingSample>(&node)?)?;
         let attitude = ports::publisher(&ports::open::<_, AttitudeSolution>(&node)?)?;
+        let status = ports::publisher(&ports::open::<_, StatusSample>(&node)?)?;
+        let control = ports::control_server(&ports::open_control(&node)?)?;
         let attitude_event =
             ports::notifier(&ports::open_topic_event::<_, AttitudeSolution>(&node)?)?;
-        let status = ports::publisher(&ports::open::<_, StatusSample>(&node)?)?;
         let status_event = ports::notifier(&ports::open_topic_event::<_, StatusSample>(&node)?)?;
-        let control = ports::control_server(&ports::open_control(&node)?)?;
+        let esg_service = ports::open::<_, EsgSample>(&node)?;
+        let esg = ports::subscriber(&esg_service)?;
+        let aiding_service = ports::open::<_, AidingSample>(&node)?;
+        let aiding = ports::subscriber(&aiding_service)?;
         Ok(Bus {
             esg,
             aiding,
@@ -100,6 +109,8 @@ impl Bus {
             status,
             status_event,
             control,
+            esg_service,
+            aiding_service,
             node,
         })
     }

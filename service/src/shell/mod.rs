@@ -11,6 +11,7 @@
 //! | [`aiding_queue`] | aiding held until the working step it belongs to |
 //! | [`staleness`] | ESG/aiding outages: `*_STALE` flags, counted and logged once per outage |
 //! | [`time_base`] | ESG order checks; jumps of the producer's clock (restart, stepped clock) |
+//! | [`origin`] | the publisher each input stream is locked onto; foreign samples rejected |
 //! | [`modes`] | mode and mode reason, the timed switch to correction, mode-change logs |
 //! | [`processor`] | one working cycle: inputs → core → attitude; control; status |
 //! | [`attitude`] | the `AttitudeSolution` of a step, a rejected sample or an outage |
@@ -46,6 +47,7 @@ pub mod estimate_csv;
 pub mod modes;
 #[cfg(test)]
 mod no_alloc_tests;
+pub mod origin;
 pub mod processor;
 pub mod run;
 pub mod staleness;

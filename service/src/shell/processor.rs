@@ -35,6 +35,7 @@ use crate::shell::convert::{aiding_input, esg_input};
 use crate::shell::cycle_stats::CycleStats;
 use crate::shell::estimate_csv::{EstimateCsv, EstimateCsvError, EstimateRow};
 use crate::shell::modes::ModeTracker;
+use crate::shell::origin::OriginLock;
 use crate::shell::staleness::Staleness;
 use crate::shell::startup::filter_tuning;
 use crate::shell::status::{status_sample, Counters, StatusInputs};
@@ -71,8 +72,8 @@ pub struct Processor {
     /// The last aiding message rejected as older than its predecessor: taken after all when
     /// the ESG stream then steps back in time (a stepped clock: the aiding steps first).
     aiding_behind: Option<AidingSample>,
-    esg_origin: Option<UniquePublisherId>,
-    aiding_origin: Option<UniquePublisherId>,
+    esg_origin: OriginLock,
+    aiding_origin: OriginLock,
     counters: Counters,
     /// Cycle times of the prediction steps and of the steps that applied an update.
     pub(super) steps: CycleStats,
@@ -121,8 +122,8 @@ impl Processor {
             degraded: false,
             aiding_seq: SequenceTracker::new(),
             aiding_behind: None,
-            esg_origin: None,
-            aiding_origin: None,
+            esg_origin: OriginLock::default(),
+            aiding_origin: OriginLock::default(),
             counters: Counters::default(),
             steps: CycleStats::default(),
             updates: CycleStats::default(),
@@ -256,12 +257,13 @@ impl Processor {
             };
             let (origin, s) = (sample.origin(), *sample.payload());
             drop(sample);
+            let from = self.aiding_origin.check_on(&bus.aiding_service, origin);
+            if !from.is_accepted() {
+                self.reject_foreign("aiding", s.seq);
+                continue;
+            }
             self.aiding_outage.arrived(monotonic_ns());
-            if self
-                .aiding_origin
-                .replace(origin)
-                .is_some_and(|o| o != origin)
-            {
+            if from.is_new_publisher() {
                 tracing::info!("new publisher on ssgc/aiding: its sequence starts afresh");
                 self.aiding_seq.reset();
             }
@@ -299,8 +301,13 @@ impl Processor {
         s: &EsgSample,
         origin: UniquePublisherId,
     ) -> Result<(), BusError> {
+        let from = self.esg_origin.check_on(&bus.esg_service, origin);
+        if !from.is_accepted() {
+            self.reject_foreign("ESG", s.seq);
+            return Ok(()); // not ours: nothing answered, nothing changed
+        }
         self.esg_outage.arrived(monotonic_ns());
-        let new_publisher = self.esg_origin.replace(origin).is_some_and(|o| o != origin);
+        let new_publisher = from.is_new_publisher();
         if new_publisher {
             tracing::info!("new publisher on ssgc/esg: its sequence starts afresh");
         }
@@ -590,6 +597,17 @@ impl Processor {
         }
     }
 
+    /// A sample of a publisher the stream is not locked onto ([`OriginLock`]): counted, unused.
+    fn reject_foreign(&mut self, input: &str, seq: u64) {
+        let n = self.counters.reject(RejectReason::ForeignPublisher);
+        if n.is_power_of_two() {
+            tracing::warn!(
+                "{input} seq {seq} rejected: from a foreign publisher, not the one the stream \
+                 is taken from ({n} so far)"
+            );
+        }
+    }
+
     fn stale_flags(&self) -> u32 {
         let mut flags = 0;
         if self.esg_outage.is_stale() {
@@ -659,6 +677,8 @@ impl Processor {
         });
         status.seq = self.status_seq;
         status.publish_mono_ns = now;
+        status.esg_source = self.esg_origin.source();
+        status.aiding_source = self.aiding_origin.source();
         bus.status
             .send_copy(status)
             .map_err(|source| BusError::Send {

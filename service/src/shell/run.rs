@@ -4,8 +4,8 @@
 //! line on stderr. The loop ends on SIGINT/SIGTERM within a second (the WaitSet returns at
 //! once; the busy loop looks every millisecond; the hybrid sleep is interrupted); then the
 //! estimate CSV is flushed and the ports are dropped before the node, leaving no stale shared
-//! memory. Exit codes: 0 after a signal, 2 for bad options or files, 1 for a failure of the
-//! bus or of the estimate file while running.
+//! memory. Exit codes: 0 after a signal, 2 for bad options or files or a stream held by another
+//! service, 1 for a failure of the bus or of the estimate file while running.
 
 use core::time::Duration;
 
@@ -78,6 +78,7 @@ impl RunError {
     pub fn exit_code(&self) -> u8 {
         match self {
             RunError::Startup(_) | RunError::CreateCsv(_) => 2,
+            RunError::Open(e) if e.is_taken() => 2,
             RunError::Open(_) | RunError::Loop(_) | RunError::WriteCsv(_) => 1,
         }
     }
@@ -87,13 +88,14 @@ impl RunError {
 /// `stop_pending`: one came before the signal capture was read first in `main`).
 pub fn run(cli: &Cli, stop_pending: bool) -> Result<(), RunError> {
     let mut startup = Startup::load(cli)?;
+    // The bus before any file is written: a second service is refused untouched.
+    let bus = Bus::open(NODE_NAME)?;
     let csv = cli
         .estimate_csv
         .as_deref()
         .map(|path| EstimateCsv::create(path, monotonic_ns()))
         .transpose()
         .map_err(RunError::CreateCsv)?;
-    let bus = Bus::open(NODE_NAME)?;
     // `main` installed the capture; a signal that came during start-up is pending here.
     let stopped_early = signal_poll(bus.node()).is_some() || stop_pending;
     if stopped_early {

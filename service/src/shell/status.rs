@@ -36,8 +36,7 @@ pub struct Counters {
     /// Accepted samples without a triad (degenerate geometry, polar latitude); not in the
     /// status sample, logged.
     pub no_triad: u64,
-    /// Jumps of the ESG producer's clock (restarted producer, stepped clock); logged, not in
-    /// the status sample (its schema is v1).
+    /// Jumps of the ESG producer's clock (restarted producer, stepped clock).
     pub clock_jumps: u64,
     /// Filter restarts for a jump or gap too large to bridge (`runtime.max_bridge_s`); logged.
     pub filter_restarts: u64,
@@ -115,6 +114,7 @@ pub fn status_sample(i: &StatusInputs<'_>) -> StatusSample {
         heading_sigma_rad: i.heading_sigma,
         innovation_z: s.innovations,
         nis: s.nis,
+        clock_jumps: c.clock_jumps,
         ..StatusSample::default()
     }
 }
