@@ -871,6 +871,19 @@ impl<W: Stopwatch> Pipeline<W> {
         }
     }
 
+    /// A sample of a publisher other than the one its stream is taken from (the shell tells
+    /// them apart on the bus registry): counted as `foreign_publisher`, never used, nothing
+    /// answered.
+    pub fn reject_foreign(&mut self, input: &str, seq: u64) {
+        let n = self.counters.reject(RejectReason::ForeignPublisher);
+        if n.is_power_of_two() {
+            tracing::warn!(
+                "{input} seq {seq} rejected: from a foreign publisher, not the one the stream \
+                 is taken from ({n} so far)"
+            );
+        }
+    }
+
     /// Counts a rejected input and logs it on a logarithmic scale (1st, 2nd, 4th… per reason).
     fn reject(&mut self, input: &str, seq: u64, e: &ValidationError) {
         let n = self.counters.reject(e.reason());

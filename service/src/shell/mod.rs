@@ -8,6 +8,7 @@
 //! | [`bus`] | the service's node and ports; the listeners of the event-driven strategies |
 //! | [`processor`] | one cycle: the bus's samples and requests into the pipeline, its results onto the bus and into the files |
 //! | [`wait`] | what the loops share: stop signals, loop errors, the status period |
+//! | [`origin`] | the publisher each input stream is locked onto; foreign samples rejected |
 //! | [`wait_event`], [`wait_busy`], [`wait_hybrid`] | the three `runtime.wait_strategy` loops |
 //! | [`run`] | start-up, the chosen loop, clean shutdown |
 //!
@@ -28,6 +29,7 @@ pub mod bus;
 pub mod cli;
 #[cfg(test)]
 mod no_alloc_tests;
+pub mod origin;
 pub mod processor;
 pub mod run;
 pub mod startup;

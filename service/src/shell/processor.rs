@@ -27,6 +27,7 @@ use crate::files::estimate_csv::{EstimateCsv, EstimateCsvError, EstimateRow};
 use crate::files::{Calibration, CalibrationError, ServiceConfig};
 use crate::pipeline::{Pipeline, Sink, Stopwatch};
 use crate::shell::bus::{Bus, BusError};
+use crate::shell::origin::OriginLock;
 
 /// What woke the loop, besides data (which every cycle looks for anyway).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -53,6 +54,9 @@ impl Stopwatch for Monotonic {
 pub struct Processor {
     pipeline: Pipeline<Monotonic>,
     out: Outputs,
+    /// The publishers `ssgc/esg` and `ssgc/aiding` are taken from (one producer per stream).
+    esg_origin: OriginLock,
+    aiding_origin: OriginLock,
 }
 
 /// What the pipeline's results go to besides the bus.
@@ -103,6 +107,8 @@ impl Processor {
                 attitude_seq: 0,
                 status_seq: 0,
             },
+            esg_origin: OriginLock::default(),
+            aiding_origin: OriginLock::default(),
         }
     }
 
@@ -177,15 +183,19 @@ impl Processor {
             let Some(sample) = received else {
                 return Ok(taken);
             };
-            let (origin, esg) = (sample.origin().value(), *sample.payload());
+            let (origin, esg) = (sample.origin(), *sample.payload());
             drop(sample);
+            taken += 1;
+            if !self.esg_origin.check_on(&bus.esg_service, origin).is_accepted() {
+                self.pipeline.reject_foreign("ESG", esg.seq);
+                continue; // not ours: nothing answered, nothing changed
+            }
             let mut sink = BusSink {
                 bus,
                 out: &mut self.out,
             };
             // A rejection is counted and logged by the pipeline.
-            let _ = self.pipeline.esg(&esg, origin, monotonic_ns(), &mut sink)?;
-            taken += 1;
+            let _ = self.pipeline.esg(&esg, origin.value(), monotonic_ns(), &mut sink)?;
         }
     }
 
@@ -222,10 +232,14 @@ impl Processor {
             let Some(sample) = received else {
                 return Ok(());
             };
-            let (origin, s) = (sample.origin().value(), *sample.payload());
+            let (origin, s) = (sample.origin(), *sample.payload());
             drop(sample);
+            if !self.aiding_origin.check_on(&bus.aiding_service, origin).is_accepted() {
+                self.pipeline.reject_foreign("aiding", s.seq);
+                continue;
+            }
             // A rejection is counted and logged by the pipeline.
-            let _ = self.pipeline.aiding(&s, origin, monotonic_ns());
+            let _ = self.pipeline.aiding(&s, origin.value(), monotonic_ns());
         }
     }
 
@@ -256,6 +270,8 @@ impl Processor {
         let mut status = self.pipeline.status(now);
         status.seq = self.out.status_seq;
         status.publish_mono_ns = now;
+        status.esg_source = self.esg_origin.source();
+        status.aiding_source = self.aiding_origin.source();
         bus.status
             .send_copy(status)
             .map_err(|source| BusError::Send {
