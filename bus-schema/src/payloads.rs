@@ -37,7 +37,7 @@ use crate::validate::RejectReason;
 /// mount angles, and the IMU vertical.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("ssgc.EsgSample.v1")]
+#[type_name("ssgc.EsgSample.v2")]
 pub struct EsgSample {
     /// Sequence number, +1 per sample.
     pub seq: u64,
@@ -59,21 +59,30 @@ pub struct EsgSample {
     pub pitch_rad: f64,
     /// Specific force in body axes, m/s².
     pub specific_force_mps2: [f64; 3],
-    /// Flag bits; v1 defines none ([`EsgSample::KNOWN_FLAGS`] is 0).
+    /// Flag bits: [`EsgSample::SIMULATED`].
     pub flags: u32,
     /// Explicit padding to the 8-byte alignment; write 0.
     pub reserved: u32,
 }
 
 impl EsgSample {
-    /// Flag bits defined by this schema version (none in v1).
-    pub const KNOWN_FLAGS: u32 = 0;
+    /// The sample comes from a simulator, not an instrument (carried to the attitude's
+    /// [`AttitudeSolution::SIMULATED`]).
+    pub const SIMULATED: u32 = 1 << 0;
+    /// Flag bits defined by this schema version.
+    pub const KNOWN_FLAGS: u32 = Self::SIMULATED;
+
+    /// True if every bit of `flag` is set.
+    pub fn has(&self, flag: u32) -> bool {
+        self.flags & flag == flag
+    }
 }
 
-/// Aiding at the measurement rate: position, and a reference or coarse heading.
+/// Aiding at the measurement rate: position, velocity over ground, and a reference or coarse
+/// heading.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("ssgc.AidingSample.v1")]
+#[type_name("ssgc.AidingSample.v2")]
 pub struct AidingSample {
     /// Sequence number, +1 per sample.
     pub seq: u64,
@@ -93,8 +102,12 @@ pub struct AidingSample {
     pub ref_heading_rad: f64,
     /// σ of `ref_heading_rad` (≥ 0).
     pub ref_heading_sigma_rad: f64,
+    /// Velocity over ground, north component, m/s; valid with [`AidingSample::VELOCITY_VALID`].
+    pub velocity_north_mps: f64,
+    /// Velocity over ground, east component, m/s; valid with [`AidingSample::VELOCITY_VALID`].
+    pub velocity_east_mps: f64,
     /// [`AidingSample::POSITION_VALID`] | [`AidingSample::REF_HEADING_VALID`] |
-    /// [`AidingSample::COARSE_HEADING_VALID`].
+    /// [`AidingSample::COARSE_HEADING_VALID`] | [`AidingSample::VELOCITY_VALID`].
     pub flags: u32,
     /// Explicit padding to the 8-byte alignment; write 0.
     pub reserved: u32,
@@ -108,9 +121,13 @@ impl AidingSample {
     /// `ref_heading_rad` is only a coarse heading (e.g. a magnetic compass) for forming ĥ1 at a
     /// correction-mode start. Never together with `REF_HEADING_VALID`.
     pub const COARSE_HEADING_VALID: u32 = 1 << 2;
+    /// `velocity_north_mps`, `velocity_east_mps` are valid (e.g. from SOG/COG).
+    pub const VELOCITY_VALID: u32 = 1 << 3;
     /// Flag bits defined by this schema version.
-    pub const KNOWN_FLAGS: u32 =
-        Self::POSITION_VALID | Self::REF_HEADING_VALID | Self::COARSE_HEADING_VALID;
+    pub const KNOWN_FLAGS: u32 = Self::POSITION_VALID
+        | Self::REF_HEADING_VALID
+        | Self::COARSE_HEADING_VALID
+        | Self::VELOCITY_VALID;
 
     /// True if every bit of `flag` is set.
     pub fn has(&self, flag: u32) -> bool {
@@ -157,7 +174,7 @@ pub const COEFFICIENT_NAMES: [&str; 12] = [
 /// The service's attitude at the working rate.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("ssgc.AttitudeSolution.v1")]
+#[type_name("ssgc.AttitudeSolution.v2")]
 pub struct AttitudeSolution {
     /// Sequence number, +1 per solution.
     pub seq: u64,
@@ -175,12 +192,17 @@ pub struct AttitudeSolution {
     pub roll_rad: f64,
     /// [`Mode`] code.
     pub mode: u32,
-    /// `VALID`, `ESG_STALE`, `AIDING_STALE`, `DEADLINE_MISSED`, `HEADING_UNAVAILABLE`.
+    /// `VALID`, `ESG_STALE`, `AIDING_STALE`, `DEADLINE_MISSED`, `HEADING_UNAVAILABLE`,
+    /// `HEADING_DEGRADED`, `HEADING_RATE_VALID`, `SIMULATED`.
     pub flags: u32,
     /// `seq` of the ESG sample this solution was computed from.
     pub source_seq: u64,
     /// `publish_mono_ns` of that ESG sample (end-to-end latency = `publish_mono_ns` − this).
     pub source_publish_mono_ns: u64,
+    /// Rate of turn dψ/dt, rad/s, positive = bow to starboard (heading increasing); valid with
+    /// [`AttitudeSolution::HEADING_RATE_VALID`] (low-pass filtered, see the service's
+    /// `heading_rate` module).
+    pub heading_rate_rad_s: f64,
 }
 
 impl AttitudeSolution {
@@ -197,13 +219,19 @@ impl AttitudeSolution {
     /// The heading is the instrument's best effort but not VALID: the spin axis is near the
     /// local vertical (the triad carries little azimuth, σ is large) or the fixed point failed.
     pub const HEADING_DEGRADED: u32 = 1 << 5;
+    /// `heading_rate_rad_s` is valid (settled over consecutive headings).
+    pub const HEADING_RATE_VALID: u32 = 1 << 6;
+    /// Computed from simulated ESG samples ([`EsgSample::SIMULATED`]).
+    pub const SIMULATED: u32 = 1 << 7;
     /// Flag bits defined by this schema version.
     pub const KNOWN_FLAGS: u32 = Self::VALID
         | Self::ESG_STALE
         | Self::AIDING_STALE
         | Self::DEADLINE_MISSED
         | Self::HEADING_UNAVAILABLE
-        | Self::HEADING_DEGRADED;
+        | Self::HEADING_DEGRADED
+        | Self::HEADING_RATE_VALID
+        | Self::SIMULATED;
 
     /// True if every bit of `flag` is set.
     pub fn has(&self, flag: u32) -> bool {
@@ -395,9 +423,9 @@ mod tests {
     #[test]
     fn layouts_have_no_implicit_padding() {
         assert_eq!(core::mem::size_of::<EsgSample>(), 120);
-        assert_eq!(core::mem::size_of::<AidingSample>(), 80);
+        assert_eq!(core::mem::size_of::<AidingSample>(), 96);
         assert_eq!(core::mem::size_of::<TruthSample>(), 232);
-        assert_eq!(core::mem::size_of::<AttitudeSolution>(), 80);
+        assert_eq!(core::mem::size_of::<AttitudeSolution>(), 88);
         assert_eq!(core::mem::size_of::<StatusSample>() % 8, 0);
     }
 
@@ -407,10 +435,10 @@ mod tests {
             // SAFETY: the derived type_name() only returns the literal given to #[type_name].
             unsafe { <T as ZeroCopySend>::type_name() }
         }
-        assert_eq!(name::<EsgSample>(), "ssgc.EsgSample.v1");
-        assert_eq!(name::<AidingSample>(), "ssgc.AidingSample.v1");
+        assert_eq!(name::<EsgSample>(), "ssgc.EsgSample.v2");
+        assert_eq!(name::<AidingSample>(), "ssgc.AidingSample.v2");
         assert_eq!(name::<TruthSample>(), "ssgc.TruthSample.v1");
-        assert_eq!(name::<AttitudeSolution>(), "ssgc.AttitudeSolution.v1");
+        assert_eq!(name::<AttitudeSolution>(), "ssgc.AttitudeSolution.v2");
         assert_eq!(name::<StatusSample>(), "ssgc.StatusSample.v1");
     }
 

@@ -32,6 +32,10 @@ pub const UNIT_NORM_TOLERANCE: f64 = 1e-6;
 pub const MAX_SPECIFIC_FORCE_MPS2: f64 = 1000.0;
 /// Largest accepted |height|, m.
 pub const MAX_ABS_HEIGHT_M: f64 = 100_000.0;
+/// Largest accepted velocity component over ground, m/s.
+pub const MAX_ABS_VELOCITY_MPS: f64 = 1000.0;
+/// Largest accepted |heading rate|, rad/s (far beyond any vessel's turn).
+pub const MAX_ABS_HEADING_RATE_RAD_S: f64 = 10.0;
 
 /// Why a payload was rejected.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
@@ -343,6 +347,18 @@ impl AidingSample {
             azimuth("ref_heading_rad", self.ref_heading_rad)?;
             sigma("ref_heading_sigma_rad", self.ref_heading_sigma_rad)?;
         }
+        if self.has(Self::VELOCITY_VALID) {
+            bounded(
+                "velocity_north_mps",
+                self.velocity_north_mps,
+                MAX_ABS_VELOCITY_MPS,
+            )?;
+            bounded(
+                "velocity_east_mps",
+                self.velocity_east_mps,
+                MAX_ABS_VELOCITY_MPS,
+            )?;
+        }
         Ok(())
     }
 }
@@ -376,6 +392,13 @@ impl AttitudeSolution {
         if !self.has(Self::HEADING_UNAVAILABLE) {
             azimuth("heading_rad", self.heading_rad)?;
             sigma("heading_sigma_rad", self.heading_sigma_rad)?;
+        }
+        if self.has(Self::HEADING_RATE_VALID) {
+            bounded(
+                "heading_rate_rad_s",
+                self.heading_rate_rad_s,
+                MAX_ABS_HEADING_RATE_RAD_S,
+            )?;
         }
         symmetric("pitch_rad", self.pitch_rad, FRAC_PI_2)?;
         symmetric("roll_rad", self.roll_rad, PI)
@@ -511,7 +534,10 @@ mod tests {
                 ..
             })
         ));
-        assert_eq!(esg_with(|s| s.flags = 1), Err(E::UnknownFlags { bits: 1 }));
+        assert_eq!(
+            esg_with(|s| s.flags = 1 << 1),
+            Err(E::UnknownFlags { bits: 2 })
+        );
     }
 
     #[test]
@@ -589,6 +615,12 @@ mod tests {
         let mut a = good_attitude();
         a.flags |= AttitudeSolution::HEADING_UNAVAILABLE;
         assert!(matches!(a.validate(), Err(E::ConflictingFlags { .. })));
+        let mut a = good_attitude();
+        a.flags |= AttitudeSolution::HEADING_RATE_VALID;
+        a.heading_rate_rad_s = f64::NAN;
+        assert!(matches!(a.validate(), Err(E::NonFinite { .. })));
+        a.heading_rate_rad_s = 11.0;
+        assert!(matches!(a.validate(), Err(E::HugeValue { .. })));
         let mut a = good_attitude();
         a.mode = 9;
         assert_eq!(a.validate(), Err(E::UnknownMode { code: 9 }));

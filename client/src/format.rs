@@ -25,13 +25,15 @@ use serde_json::{json, Value};
 /// Arc-minutes per radian.
 pub const ARCMIN_PER_RAD: f64 = 180.0 * 60.0 / std::f64::consts::PI;
 
-const FLAG_NAMES: [(u32, &str); 6] = [
+const FLAG_NAMES: [(u32, &str); 8] = [
     (AttitudeSolution::VALID, "VALID"),
     (AttitudeSolution::ESG_STALE, "ESG_STALE"),
     (AttitudeSolution::AIDING_STALE, "AIDING_STALE"),
     (AttitudeSolution::DEADLINE_MISSED, "DEADLINE_MISSED"),
     (AttitudeSolution::HEADING_UNAVAILABLE, "HEADING_UNAVAILABLE"),
     (AttitudeSolution::HEADING_DEGRADED, "HEADING_DEGRADED"),
+    (AttitudeSolution::HEADING_RATE_VALID, "HEADING_RATE_VALID"),
+    (AttitudeSolution::SIMULATED, "SIMULATED"),
 ];
 
 /// Names of the set flag bits; unknown bits as one hex entry.
@@ -106,6 +108,9 @@ pub fn attitude_json(s: &AttitudeSolution) -> Value {
         "mode": mode_lower(s.mode),
         "flags": flag_names(s.flags),
         "usable": s.is_usable(),
+        "heading_rate_deg_min": s
+            .has(AttitudeSolution::HEADING_RATE_VALID)
+            .then(|| s.heading_rate_rad_s.to_degrees() * 60.0),
         "source_seq": s.source_seq,
         "t_ns": s.t_ns,
     })

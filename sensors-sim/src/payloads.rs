@@ -19,11 +19,12 @@ pub fn esg_sample(r: &EsgReading) -> EsgSample {
         roll_rad: wrap_pi(r.roll),
         pitch_rad: r.pitch,
         specific_force_mps2: r.specific_force.to_array(),
+        flags: EsgSample::SIMULATED,
         ..EsgSample::default()
     }
 }
 
-/// The aiding sample of a reading: the position is always valid; the heading is a reference
+/// The aiding sample of a reading: the position and velocity are always valid; the heading is a reference
 /// or a coarse one per [`HeadingKind`], or absent.
 pub fn aiding_sample(r: &AidingReading) -> AidingSample {
     let heading_flag = match r.heading_kind {
@@ -39,7 +40,9 @@ pub fn aiding_sample(r: &AidingReading) -> AidingSample {
         position_sigma_m: r.position_sigma_m,
         ref_heading_rad: wrap_two_pi(r.heading),
         ref_heading_sigma_rad: r.heading_sigma,
-        flags: AidingSample::POSITION_VALID | heading_flag,
+        velocity_north_mps: r.velocity_ne[0],
+        velocity_east_mps: r.velocity_ne[1],
+        flags: AidingSample::POSITION_VALID | AidingSample::VELOCITY_VALID | heading_flag,
         ..AidingSample::default()
     }
 }

@@ -106,6 +106,8 @@ pub struct AidingReading {
     pub heading_sigma: f64,
     /// What `heading` is.
     pub heading_kind: HeadingKind,
+    /// Velocity over ground, north and east, m/s (exact).
+    pub velocity_ne: [f64; 2],
 }
 
 /// The sensors' error model and random streams.
@@ -236,6 +238,7 @@ impl SensorModel {
             heading,
             heading_sigma,
             heading_kind,
+            velocity_ne: [truth.velocity.y(), truth.velocity.x()],
         }
     }
 }

@@ -261,6 +261,7 @@ fn fake_service(
                 flags: a.flags,
                 source_seq: seq,
                 source_publish_mono_ns: monotonic_ns(),
+                ..AttitudeSolution::default()
             })
             .expect("send attitude");
         if seq % 10 == 1 {

@@ -9,6 +9,9 @@
 //! | sample rejected | the last one held | — (`HEADING_UNAVAILABLE` if none yet) |
 //! | ESG outage | the last one held | `ESG_STALE` (…) |
 //!
+//! Every one carries `SIMULATED` when the ESG sample it answers (or the last accepted one) was
+//! simulated.
+//!
 //! ```
 //! use bus_schema::AttitudeSolution;
 //! use ssgc_service::shell::attitude::Held;
@@ -42,6 +45,8 @@ pub struct Held {
     pub source_seq: u64,
     /// Its `publish_mono_ns`.
     pub source_publish_mono_ns: u64,
+    /// It carried `EsgSample::SIMULATED`.
+    pub simulated: bool,
 }
 
 impl Default for Held {
@@ -55,6 +60,7 @@ impl Default for Held {
             t_ns: 0,
             source_seq: 0,
             source_publish_mono_ns: 0,
+            simulated: false,
         }
     }
 }
@@ -68,6 +74,7 @@ impl Held {
         self.t_ns = sample.t_ns;
         self.source_seq = sample.seq;
         self.source_publish_mono_ns = sample.publish_mono_ns;
+        self.simulated = sample.has(EsgSample::SIMULATED);
     }
 
     /// Remembers a solved heading.
@@ -81,6 +88,9 @@ impl Held {
         let mut flags = flags & !AttitudeSolution::VALID;
         if self.heading.is_nan() {
             flags |= AttitudeSolution::HEADING_UNAVAILABLE;
+        }
+        if self.simulated {
+            flags |= AttitudeSolution::SIMULATED;
         }
         AttitudeSolution {
             t_ns: self.t_ns,
@@ -102,7 +112,7 @@ impl Held {
             t_ns: sample.t_ns,
             source_seq: sample.seq,
             source_publish_mono_ns: sample.publish_mono_ns,
-            ..self.solution(flags)
+            ..self.solution(flags | simulated(sample))
         }
     }
 }
@@ -120,7 +130,8 @@ pub fn solved(sample: &EsgSample, out: &StepOutput, mode: u32, flags: u32) -> At
             (flags | AttitudeSolution::HEADING_DEGRADED) & !AttitudeSolution::VALID
         } else {
             flags | AttitudeSolution::VALID
-        } & !AttitudeSolution::HEADING_UNAVAILABLE,
+        } & !AttitudeSolution::HEADING_UNAVAILABLE
+            | simulated(sample),
         source_seq: sample.seq,
         source_publish_mono_ns: sample.publish_mono_ns,
         ..AttitudeSolution::default()
@@ -136,9 +147,19 @@ pub fn unavailable(sample: &EsgSample, mode: u32, flags: u32) -> AttitudeSolutio
         pitch_rad: sample.pitch_rad,
         roll_rad: sample.roll_rad,
         mode,
-        flags: (flags | AttitudeSolution::HEADING_UNAVAILABLE) & !AttitudeSolution::VALID,
+        flags: (flags | AttitudeSolution::HEADING_UNAVAILABLE | simulated(sample))
+            & !AttitudeSolution::VALID,
         source_seq: sample.seq,
         source_publish_mono_ns: sample.publish_mono_ns,
         ..AttitudeSolution::default()
+    }
+}
+
+/// `AttitudeSolution::SIMULATED` if `sample` is simulated, else 0.
+fn simulated(sample: &EsgSample) -> u32 {
+    if sample.has(EsgSample::SIMULATED) {
+        AttitudeSolution::SIMULATED
+    } else {
+        0
     }
 }

@@ -43,6 +43,7 @@ pub mod control;
 pub mod convert;
 pub mod cycle_stats;
 pub mod estimate_csv;
+pub mod heading_rate;
 pub mod modes;
 #[cfg(test)]
 mod no_alloc_tests;

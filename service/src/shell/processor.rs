@@ -34,6 +34,7 @@ use crate::shell::checkpointing::Checkpointing;
 use crate::shell::convert::{aiding_input, esg_input};
 use crate::shell::cycle_stats::CycleStats;
 use crate::shell::estimate_csv::{EstimateCsv, EstimateCsvError, EstimateRow};
+use crate::shell::heading_rate::HeadingRate;
 use crate::shell::modes::ModeTracker;
 use crate::shell::staleness::Staleness;
 use crate::shell::startup::filter_tuning;
@@ -58,6 +59,8 @@ pub struct Processor {
     pub(super) est: Estimator<HarmonicDriftModel>,
     pub(super) modes: ModeTracker,
     pub(super) held: Held,
+    /// dψ/dt of the solved headings, for the attitude's heading rate.
+    heading_rate: HeadingRate,
     pub(super) calibration_out: PathBuf,
     aiding: AidingQueue,
     /// An aiding message was handed to the core and not yet applied by a step.
@@ -114,6 +117,7 @@ impl Processor {
             config,
             est,
             held: Held::default(),
+            heading_rate: HeadingRate::default(),
             calibration_out,
             aiding: AidingQueue::default(),
             aiding_in_core: false,
@@ -376,6 +380,7 @@ impl Processor {
             }
         }
         let solution = self.solution(s, &result);
+        let solution = self.heading_rate.apply(solution);
         self.publish_attitude(bus, solution)?;
         if applied {
             self.write_estimate(t_s, s.t_ns, solution.mode, result.as_ref().ok());
