@@ -96,6 +96,22 @@ pub struct Cli {
     /// clock) is not affected. Repeatable; each jump fires once.
     #[arg(long, value_name = "S:OFFSET", value_parser = TimeJump::parse, action = clap::ArgAction::Append, allow_hyphen_values = true)]
     pub time_jump_at: Vec<TimeJump>,
+    /// Sends the aiding as NMEA 0183 datagrams (ZDA, RMC, GGA, VTG, GST, and HDT or HDG) to
+    /// udp:HOST:PORT instead of publishing ssgc/aiding (not with --speed max).
+    #[arg(long, value_name = "udp:HOST:PORT", value_parser = parse_udp)]
+    pub aiding_to: Option<std::net::SocketAddr>,
+}
+
+/// `udp:HOST:PORT` → its address.
+fn parse_udp(text: &str) -> Result<std::net::SocketAddr, String> {
+    use std::net::ToSocketAddrs;
+    let rest = text
+        .strip_prefix("udp:")
+        .ok_or_else(|| format!("expected udp:HOST:PORT, got {text:?}"))?;
+    rest.to_socket_addrs()
+        .map_err(|e| format!("{text:?}: {e}"))?
+        .next()
+        .ok_or_else(|| format!("{text:?}: no address"))
 }
 
 /// What to do after a failed parse.

@@ -54,6 +54,9 @@ enum RunError {
     /// The node or a port could not be opened.
     #[error("{0}")]
     Open(#[from] OpenError),
+    /// `--aiding-to`: the UDP socket could not be opened, or `--speed max` was asked for.
+    #[error("--aiding-to: {0}")]
+    AidingTo(String),
     /// The stop handler could not be installed.
     #[error("cannot install the SIGINT/SIGTERM handler: {0}")]
     Signal(std::io::Error),
@@ -86,7 +89,9 @@ enum RunError {
 impl RunError {
     fn exit_code(&self) -> u8 {
         match self {
-            RunError::Scenario(_) | RunError::TruthFile(TruthFileError::Create { .. }) => 2,
+            RunError::Scenario(_)
+            | RunError::TruthFile(TruthFileError::Create { .. })
+            | RunError::AidingTo(_) => 2,
             _ => 1,
         }
     }
@@ -121,6 +126,11 @@ fn main() -> ExitCode {
 /// Loads the inputs, runs, and flushes the truth file whatever the outcome. Every port is
 /// dropped before this returns, so no shared memory is left behind.
 fn start(cli: &Cli) -> Result<(), RunError> {
+    if cli.aiding_to.is_some() && cli.speed == Speed::Max {
+        return Err(RunError::AidingTo(
+            "not with --speed max (UDP has no back-pressure)".into(),
+        ));
+    }
     let mut scenario = Scenario::load(&cli.scenario)?;
     if let Some(seed) = cli.seed {
         scenario.seed = seed;
@@ -192,7 +202,8 @@ fn run(
     scenario: &Scenario,
     mut truth_file: Option<&mut TruthFile>,
 ) -> Result<Summary, RunError> {
-    let mut bus = Bus::open(NODE_NAME, &STOP)?;
+    let mut bus = Bus::open(NODE_NAME, &STOP, cli.aiding_to.is_none())?;
+    let mut nmea = cli.aiding_to.map(NmeaAiding::open).transpose()?;
     if STOP.load(Ordering::Relaxed) {
         warn!("a stop signal arrived during start-up");
     }
@@ -241,7 +252,7 @@ fn run(
         if STOP.load(Ordering::Relaxed) {
             break;
         }
-        match publish_step(&mut bus, &step, truth_file.as_deref_mut()) {
+        match publish_step(&mut bus, nmea.as_mut(), &step, truth_file.as_deref_mut()) {
             Ok(published_ns) => {
                 if let Some((deadline, period_ns)) = paced {
                     summary.lateness.record(published_ns, deadline, period_ns);
@@ -253,10 +264,11 @@ fn run(
         }
         summary.simulated_s = step.truth.t_s + period_ns as f64 * 1e-9;
         if cli.speed == Speed::Max && k % CONSUMER_CHECK_STEPS == 0 {
-            for (service, subscribers) in [
-                (bus.esg.name(), bus.esg.subscribers()),
-                (bus.aiding.name(), bus.aiding.subscribers()),
-            ] {
+            let aiding = bus.aiding.as_ref().map(|a| (a.name(), a.subscribers()));
+            for (service, subscribers) in [(bus.esg.name(), bus.esg.subscribers())]
+                .into_iter()
+                .chain(aiding)
+            {
                 if subscribers == 0 {
                     return Err(RunError::ConsumerLeft { service, step: k });
                 }
@@ -273,7 +285,10 @@ fn run(
     }
     summary.wall = wall_start.elapsed();
     summary.steps = bus.esg.published();
-    summary.aiding = bus.aiding.published();
+    summary.aiding = bus
+        .aiding
+        .as_ref()
+        .map_or(nmea.as_ref().map_or(0, |n| n.epochs), |a| a.published());
     summary.truth = bus.truth.published();
     summary.stopped = STOP.load(Ordering::Relaxed);
     if summary.stopped {
@@ -326,10 +341,11 @@ fn wait_for_consumers(bus: &Bus) -> Result<bool, RunError> {
         .ok_or(bus.esg.name());
     let ready = ready.and_then(|()| {
         let left = SUBSCRIBER_WAIT.saturating_sub(start.elapsed());
-        bus.aiding
-            .wait_for_subscriber(left, &STOP)
-            .then_some(())
-            .ok_or(bus.aiding.name())
+        bus.aiding.as_ref().map_or(Ok(()), |a| {
+            a.wait_for_subscriber(left, &STOP)
+                .then_some(())
+                .ok_or(a.name())
+        })
     });
     match ready {
         _ if STOP.load(Ordering::Relaxed) => Ok(false),
@@ -338,6 +354,50 @@ fn wait_for_consumers(bus: &Bus) -> Result<bool, RunError> {
             service,
             timeout: SUBSCRIBER_WAIT,
         }),
+    }
+}
+
+/// `--aiding-to udp:HOST:PORT`: the aiding as NMEA datagrams, one per epoch.
+struct NmeaAiding {
+    socket: std::net::UdpSocket,
+    to: std::net::SocketAddr,
+    epochs: u64,
+    failures: u64,
+}
+
+impl NmeaAiding {
+    fn open(to: std::net::SocketAddr) -> Result<NmeaAiding, RunError> {
+        let bind = if to.is_ipv4() { "0.0.0.0:0" } else { "[::]:0" };
+        let socket = std::net::UdpSocket::bind(bind)
+            .map_err(|e| RunError::AidingTo(format!("{to}: {e}")))?;
+        info!("aiding goes to udp:{to} as NMEA 0183 (ssgc/aiding is not published)");
+        Ok(NmeaAiding {
+            socket,
+            to,
+            epochs: 0,
+            failures: 0,
+        })
+    }
+
+    /// One datagram with the epoch's sentences; a failed send is counted and logged sparsely
+    /// (nobody listening yet is not an error of the simulator).
+    fn send(&mut self, sample: &bus_schema::AidingSample) {
+        let mut datagram = Vec::with_capacity(512);
+        for mut line in ssgc_nmea::encode::aiding_sentences(sample) {
+            if let Some(bytes) = line.finish() {
+                datagram.extend_from_slice(bytes);
+            }
+        }
+        if self.socket.send_to(&datagram, self.to).is_err() {
+            self.failures += 1;
+            if self.failures.is_power_of_two() {
+                warn!(
+                    "--aiding-to udp:{}: {} sends failed",
+                    self.to, self.failures
+                );
+            }
+        }
+        self.epochs += 1;
     }
 }
 
@@ -352,13 +412,20 @@ enum StepError {
 /// `publish_mono_ns` of the ESG sample.
 fn publish_step(
     bus: &mut Bus,
+    nmea: Option<&mut NmeaAiding>,
     step: &SimStep,
     truth_file: Option<&mut TruthFile>,
 ) -> Result<u64, StepError> {
     if let Some(aiding) = &step.aiding {
-        bus.aiding
-            .publish(aiding_sample(aiding))
-            .map_err(StepError::Publish)?;
+        match (bus.aiding.as_mut(), nmea) {
+            (Some(channel), _) => {
+                channel
+                    .publish(aiding_sample(aiding))
+                    .map_err(StepError::Publish)?;
+            }
+            (None, Some(nmea)) => nmea.send(&aiding_sample(aiding)),
+            (None, None) => {}
+        }
     }
     let published_ns = bus
         .esg

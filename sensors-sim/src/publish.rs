@@ -8,8 +8,8 @@
 //!
 //! ```ignore
 //! let stop: &'static AtomicBool = ...;
-//! let mut bus = Bus::open("ssgc-sim", stop)?;
-//! bus.aiding.publish(aiding_sample(&reading))?; // before the ESG sample of the same step
+//! let mut bus = Bus::open("ssgc-sim", stop, true)?;
+//! bus.aiding.as_mut().unwrap().publish(aiding_sample(&reading))?; // before the ESG sample
 //! bus.esg.publish(esg_sample(&step.esg))?;
 //! ```
 
@@ -193,8 +193,8 @@ fn lossless_publisher<T: Topic>(
 pub struct Bus {
     /// `ssgc/esg`.
     pub esg: Channel<EsgSample>,
-    /// `ssgc/aiding`.
-    pub aiding: Channel<AidingSample>,
+    /// `ssgc/aiding` (None with `--aiding-to`: the aiding goes out as NMEA instead).
+    pub aiding: Option<Channel<AidingSample>>,
     /// `ssgc/truth`.
     pub truth: Channel<TruthSample>,
     /// Kept alive (and dropped last) for the ports.
@@ -202,12 +202,19 @@ pub struct Bus {
 }
 
 impl Bus {
-    /// Creates the node `name` and opens the three topics. `stop` aborts blocked sends.
-    pub fn open(name: &str, stop: &'static AtomicBool) -> Result<Bus, OpenError> {
+    /// Creates the node `name` and opens the topics (`ssgc/aiding` only `with_aiding`).
+    /// `stop` aborts blocked sends.
+    pub fn open(
+        name: &str,
+        stop: &'static AtomicBool,
+        with_aiding: bool,
+    ) -> Result<Bus, OpenError> {
         let node = ports::node(name)?;
         Ok(Bus {
             esg: Channel::open(&node, stop)?,
-            aiding: Channel::open(&node, stop)?,
+            aiding: with_aiding
+                .then(|| Channel::open(&node, stop))
+                .transpose()?,
             truth: Channel::open(&node, stop)?,
             _node: node,
         })
