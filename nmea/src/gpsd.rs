@@ -1,6 +1,7 @@
 //! gpsd's JSON (one object a line, after `?WATCH={"enable":true,"json":true}`): TPV → a timed
 //! piece (time, position, height above the ellipsoid, σ from `eph` or `epx`/`epy`, velocity
-//! from `speed`/`track`), ATT → a true heading. Other classes are ignored.
+//! from `speed`/`track`), GST → the σ of its epoch (lat/lon RMS), ATT → a true heading (gpsd
+//! 3.22's malformed ATT is repaired, see [`repair_att`]). Other classes are ignored.
 //!
 //! ```
 //! use ssgc_nmea::gpsd::{report, Report};
@@ -23,7 +24,7 @@ pub const WATCH: &str = "?WATCH={\"enable\":true,\"json\":true}\n";
 /// One gpsd report.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Report {
-    /// A TPV with a 2D or 3D fix.
+    /// A TPV with a 2D or 3D fix, or a GST (its σ only).
     Tpv {
         /// Its time, UTC ns.
         t_ns: u64,
@@ -90,9 +91,30 @@ fn finite(v: &Value, key: &str) -> Result<Option<f64>, Reject> {
     }
 }
 
-/// Parses one JSON line.
+/// gpsd 3.22 writes its ATT reports with a doubled comma before `"time"` and none after it
+/// (`"device":"…",,"time":"…""heading":…`): that one defect is repaired, nothing else.
+pub fn repair_att(line: &str) -> std::borrow::Cow<'_, str> {
+    if line.starts_with("{\"class\":\"ATT\"") && line.contains(",,\"time\"") {
+        let fixed = line.replacen(",,\"time\"", ",\"time\"", 1);
+        // The value of "time" ends at the next quote; a quote right after it needs a comma.
+        if let Some(start) = fixed.find(",\"time\":\"") {
+            let value = start + 9;
+            if let Some(end) = fixed[value..].find('"') {
+                let close = value + end + 1;
+                if fixed[close..].starts_with('"') {
+                    return format!("{},{}", &fixed[..close], &fixed[close..]).into();
+                }
+            }
+        }
+        return fixed.into();
+    }
+    line.into()
+}
+
+/// Parses one JSON line (after [`repair_att`]).
 pub fn report(line: &str) -> Result<Report, Reject> {
-    let v: Value = serde_json::from_str(line).map_err(|_| Reject::Malformed)?;
+    let line = repair_att(line);
+    let v: Value = serde_json::from_str(&line).map_err(|_| Reject::Malformed)?;
     match v.get("class").and_then(Value::as_str) {
         Some("TPV") => {
             let mode = v.get("mode").and_then(Value::as_u64).unwrap_or(0);
@@ -141,6 +163,26 @@ pub fn report(line: &str) -> Result<Report, Reject> {
                     sigma_m,
                     velocity,
                     true_heading: None,
+                },
+            })
+        }
+        Some("GST") => {
+            let t_ns = parse_iso(
+                v.get("time")
+                    .and_then(Value::as_str)
+                    .ok_or(Reject::Malformed)?,
+            )?;
+            let (Some(lat), Some(lon)) = (finite(&v, "lat")?, finite(&v, "lon")?) else {
+                return Ok(Report::Other);
+            };
+            if !(0.0..1e6).contains(&lat) || !(0.0..1e6).contains(&lon) {
+                return Err(Reject::OutOfRange);
+            }
+            Ok(Report::Tpv {
+                t_ns,
+                piece: Piece {
+                    sigma_m: Some((0.5 * (lat * lat + lon * lon)).sqrt()),
+                    ..Piece::default()
                 },
             })
         }
@@ -197,5 +239,13 @@ mod tests {
             (5, 2, 1, 2)
         );
         assert_eq!(parse_iso("2026-13-20T00:00:01Z"), Err(Reject::OutOfRange));
+        // gpsd 3.22's ATT as it writes it.
+        let att = r#"{"class":"ATT","device":"udp://127.0.0.1:1",,"time":"2026-03-20T00:00:00.000Z""heading":29.958,"dip":10.000}"#;
+        assert_eq!(
+            report(att),
+            Ok(Report::Att {
+                heading_rad: 29.958_f64.to_radians()
+            })
+        );
     }
 }
