@@ -37,7 +37,7 @@ fn epoch(k: u64) -> Vec<Vec<u8>> {
         ref_heading_sigma_rad: 1e-3,
         flags: AidingSample::POSITION_VALID
             | AidingSample::VELOCITY_VALID
-            | if k % 2 == 0 {
+            | if k.is_multiple_of(2) {
                 AidingSample::REF_HEADING_VALID
             } else {
                 AidingSample::COARSE_HEADING_VALID
@@ -151,7 +151,7 @@ fn a_million_fuzzed_lines_are_counted_and_nothing_invalid_gets_out() {
     let mut out = 0u64;
     let mut last_t = 0u64;
     let mut old: Vec<Vec<u8>> = Vec::new();
-    let mut check = |s: AidingSample, last_t: &mut u64| {
+    let check = |s: AidingSample, last_t: &mut u64| {
         assert!(s.validate().is_ok(), "{s:?}");
         assert!(s.t_ns > *last_t, "{} after {}", s.t_ns, *last_t);
         *last_t = s.t_ns;
