@@ -8,3 +8,11 @@ set -euo pipefail
 if ! python3 -c "import mcap" 2>/dev/null; then
     python3 -m pip install --quiet mcap || python3 -m pip install --quiet --break-system-packages mcap
 fi
+
+# nmea: gpsd and its clients (the NMEA end-to-end test starts gpsd on loopback).
+if ! { command -v gpsd >/dev/null && command -v gpspipe >/dev/null; }; then
+    export DEBIAN_FRONTEND=noninteractive
+    apt-get update -qq
+    apt-get install -y -qq --no-install-recommends gpsd gpsd-clients >/dev/null
+    command -v gpsd >/dev/null && command -v gpspipe >/dev/null
+fi

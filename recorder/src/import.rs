@@ -260,6 +260,8 @@ pub fn parse_aiding<R: Read>(file: &str, input: R) -> Result<Vec<AidingSample>, 
             position_sigma_m: f(4)?,
             ref_heading_rad: f(5)?,
             ref_heading_sigma_rad: f(6)?,
+            velocity_north_mps: 0.0,
+            velocity_east_mps: 0.0,
             flags: AidingSample::POSITION_VALID | heading_flag,
             reserved: 0,
         };

@@ -21,7 +21,9 @@ use serde::ser::{SerializeSeq, SerializeStruct};
 use serde::{Serialize, Serializer};
 use serde_json::{Map, Value};
 
-use bus_schema::{AidingSample, AttitudeSolution, EsgSample, StatusSample, TruthSample};
+use bus_schema::{
+    AidingSample, AttitudeSolution, EsgSample, StatusSample, StreamSource, TruthSample,
+};
 
 /// Why a JSON message does not decode into its payload.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -110,6 +112,40 @@ impl Field for f64 {
         serde_json::json!({
             "type": ["number", "null", "string"],
             "description": "null: NaN (no value); \"Infinity\"/\"-Infinity\": ±∞"
+        })
+    }
+}
+
+/// A stream's producer as `{"pid": …, "name": "…"}`.
+impl Field for StreamSource {
+    fn write<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let mut st = s.serialize_struct("StreamSource", 2)?;
+        st.serialize_field("pid", &self.pid)?;
+        st.serialize_field("name", self.name())?;
+        st.end()
+    }
+    fn read(v: &Value) -> Result<Self, String> {
+        let obj = v.as_object().ok_or_else(|| format!("{v} is not an object"))?;
+        let pid = obj
+            .get("pid")
+            .map(u32::read)
+            .ok_or("no pid")?
+            .map_err(|e| format!("pid: {e}"))?;
+        let name = obj
+            .get("name")
+            .and_then(Value::as_str)
+            .ok_or("no name string")?;
+        if pid == 0 && name.is_empty() {
+            return Ok(StreamSource::default());
+        }
+        Ok(StreamSource::new(name, pid))
+    }
+    fn schema() -> Value {
+        serde_json::json!({
+            "type": "object",
+            "properties": {"pid": {"type": "integer"}, "name": {"type": "string"}},
+            "required": ["pid", "name"],
+            "additionalProperties": false
         })
     }
 }
@@ -239,16 +275,16 @@ macro_rules! payload {
     };
 }
 
-payload!(EsgSample, "ssgc.EsgSample.v1", {
+payload!(EsgSample, "ssgc.EsgSample.v2", {
     seq: u64, t_ns: u64, publish_mono_ns: u64, h1_pickoff: [f64; 3], case_angle_rad: f64,
     mount_azimuth_rad: f64, mount_tilt_rad: f64, roll_rad: f64, pitch_rad: f64,
     specific_force_mps2: [f64; 3], flags: u32, reserved: u32,
 });
 
-payload!(AidingSample, "ssgc.AidingSample.v1", {
+payload!(AidingSample, "ssgc.AidingSample.v2", {
     seq: u64, t_ns: u64, publish_mono_ns: u64, lat_rad: f64, lon_rad: f64, height_m: f64,
-    position_sigma_m: f64, ref_heading_rad: f64, ref_heading_sigma_rad: f64, flags: u32,
-    reserved: u32,
+    position_sigma_m: f64, ref_heading_rad: f64, ref_heading_sigma_rad: f64,
+    velocity_north_mps: f64, velocity_east_mps: f64, flags: u32, reserved: u32,
 });
 
 payload!(TruthSample, "ssgc.TruthSample.v1", {
@@ -257,13 +293,13 @@ payload!(TruthSample, "ssgc.TruthSample.v1", {
     misalignment_rad: [f64; 3], c_enh_deg_h: [f64; 3],
 });
 
-payload!(AttitudeSolution, "ssgc.AttitudeSolution.v1", {
+payload!(AttitudeSolution, "ssgc.AttitudeSolution.v2", {
     seq: u64, t_ns: u64, publish_mono_ns: u64, heading_rad: f64, heading_sigma_rad: f64,
     pitch_rad: f64, roll_rad: f64, mode: u32, flags: u32, source_seq: u64,
-    source_publish_mono_ns: u64,
+    source_publish_mono_ns: u64, heading_rate_rad_s: f64,
 });
 
-payload!(StatusSample, "ssgc.StatusSample.v1", {
+payload!(StatusSample, "ssgc.StatusSample.v2", {
     seq: u64, t_ns: u64, publish_mono_ns: u64, mode: u32, mode_reason: u32, uptime_s: f64,
     esg_processed: u64, aiding_processed: u64, esg_missed: u64, aiding_missed: u64,
     rejected: [u64; bus_schema::RejectReason::COUNT], esg_stale_events: u64,
@@ -272,7 +308,8 @@ payload!(StatusSample, "ssgc.StatusSample.v1", {
     update_max_ns: u64, coefficients_deg_h: [f64; 12], coefficients_sigma_deg_h: [f64; 12],
     misalignment_rad: [f64; 3], misalignment_sigma_rad: [f64; 3], c_enh_deg_h: [f64; 3],
     c_enh_sigma_deg_h: [f64; 3], heading_rad: f64, heading_sigma_rad: f64,
-    innovation_z: [f64; 2], nis: f64,
+    innovation_z: [f64; 2], nis: f64, esg_source: StreamSource, aiding_source: StreamSource,
+    clock_jumps: u64,
 });
 
 #[cfg(test)]

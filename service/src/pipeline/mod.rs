@@ -22,6 +22,7 @@
 //! | [`status`] | the counters and the `StatusSample` |
 //! | [`control`] | `ssgc/control` requests → actions and responses |
 //! | [`checkpoints`] | when a checkpoint is due; a resumed checkpoint checked at the first sample |
+//! | [`heading_rate`] | dψ/dt of the solved headings, for the attitude's heading rate (NMEA ROT) |
 //! | [`cycle_stats`] | allocation-free cycle-time histogram |
 //!
 //! Nothing here allocates per step (tracing formats only on rare events).
@@ -64,11 +65,14 @@ pub mod checkpoints;
 pub mod control;
 pub mod convert;
 pub mod cycle_stats;
+pub mod heading_rate;
 pub mod modes;
 pub mod settings;
 pub mod staleness;
 pub mod status;
 pub mod time_base;
+
+use heading_rate::HeadingRate;
 
 use bus_schema::{
     AidingSample, AttitudeSolution, ControlRequest, ControlResponse, EsgSample, RejectReason,
@@ -178,6 +182,8 @@ pub struct Pipeline<W: Stopwatch = NoStopwatch> {
     est: Estimator<HarmonicDriftModel>,
     modes: ModeTracker,
     held: Held,
+    /// dψ/dt of the solved headings, for the attitude's heading rate.
+    heading_rate: HeadingRate,
     aiding: AidingQueue,
     /// An aiding message was handed to the core and not yet applied by a step.
     aiding_in_core: bool,
@@ -241,6 +247,7 @@ impl<W: Stopwatch> Pipeline<W> {
             config,
             est,
             held: Held::default(),
+            heading_rate: HeadingRate::default(),
             aiding: AidingQueue::default(),
             aiding_in_core: false,
             over_budget: false,
@@ -450,6 +457,7 @@ impl<W: Stopwatch> Pipeline<W> {
             }
         }
         let solution = self.solution(s, &result, sigma);
+        let solution = self.heading_rate.apply(solution);
         sink.attitude(&solution)?;
         if applied {
             let out = result.as_ref().ok();
