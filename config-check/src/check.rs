@@ -140,7 +140,7 @@ pub fn working_and_measurement_rates(
     whole_ns(working_key, working_hz)?;
     whole_ns(measurement_key, measurement_hz)?;
     // Both periods are ≥ 1 ns here (whole_ns).
-    if period_ns(measurement_hz) % period_ns(working_hz) != 0 {
+    if !period_ns(measurement_hz).is_multiple_of(period_ns(working_hz)) {
         return Err(invalid(
             measurement_key,
             format!(

@@ -19,9 +19,7 @@ use sensors_sim::truth_file::{TruthFile, TruthFileError};
 use ssgc_service::core::estimator::{Estimator, SigmaDeferred, StepError, StepOutput};
 use ssgc_service::files::estimate_csv::{EstimateCsv, EstimateCsvError, EstimateRow};
 use ssgc_service::files::{Calibration, CalibrationError, ServiceConfig};
-use ssgc_service::pipeline::settings::{
-    calibration_from_snapshot, prior_from_calibration,
-};
+use ssgc_service::pipeline::settings::{calibration_from_snapshot, prior_from_calibration};
 use ssgc_service::pipeline::{Pipeline, Sink, Stepped};
 
 pub mod pipelined;

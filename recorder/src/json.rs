@@ -125,7 +125,9 @@ impl Field for StreamSource {
         st.end()
     }
     fn read(v: &Value) -> Result<Self, String> {
-        let obj = v.as_object().ok_or_else(|| format!("{v} is not an object"))?;
+        let obj = v
+            .as_object()
+            .ok_or_else(|| format!("{v} is not an object"))?;
         let pid = obj
             .get("pid")
             .map(u32::read)

@@ -12,9 +12,7 @@
 
 use crate::core::ekf::ProcessNoise;
 use crate::core::estimator::{EstimateSnapshot, Estimator, FilterTuning, Prior, StartMode};
-use crate::files::{
-    format_utc, Calibration, Estimate, ServiceConfig,
-};
+use crate::files::{format_utc, Calibration, Estimate, ServiceConfig};
 use esg_model::drift_model::HarmonicDriftModel;
 use esg_model::earth::{ARCMIN, ARCSEC};
 

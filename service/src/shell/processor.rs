@@ -186,7 +186,11 @@ impl Processor {
             let (origin, esg) = (sample.origin(), *sample.payload());
             drop(sample);
             taken += 1;
-            if !self.esg_origin.check_on(&bus.esg_service, origin).is_accepted() {
+            if !self
+                .esg_origin
+                .check_on(&bus.esg_service, origin)
+                .is_accepted()
+            {
                 self.pipeline.reject_foreign("ESG", esg.seq);
                 continue; // not ours: nothing answered, nothing changed
             }
@@ -195,7 +199,9 @@ impl Processor {
                 out: &mut self.out,
             };
             // A rejection is counted and logged by the pipeline.
-            let _ = self.pipeline.esg(&esg, origin.value(), monotonic_ns(), &mut sink)?;
+            let _ = self
+                .pipeline
+                .esg(&esg, origin.value(), monotonic_ns(), &mut sink)?;
         }
     }
 
@@ -234,7 +240,11 @@ impl Processor {
             };
             let (origin, s) = (sample.origin(), *sample.payload());
             drop(sample);
-            if !self.aiding_origin.check_on(&bus.aiding_service, origin).is_accepted() {
+            if !self
+                .aiding_origin
+                .check_on(&bus.aiding_service, origin)
+                .is_accepted()
+            {
                 self.pipeline.reject_foreign("aiding", s.seq);
                 continue;
             }
