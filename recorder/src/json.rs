@@ -466,7 +466,7 @@ mod tests {
         let text = encode(&EsgSample::default()).unwrap();
         let v: Value = serde_json::from_str(&text).unwrap();
         assert_eq!(required.len(), v.as_object().unwrap().len());
-        assert_eq!(schema["title"], "ssgc.EsgSample.v1");
+        assert_eq!(schema["title"], "ssgc.EsgSample.v2");
         assert_eq!(schema["properties"]["h1_pickoff"]["minItems"], 3);
     }
 }

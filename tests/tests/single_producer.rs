@@ -151,7 +151,9 @@ fn a_second_producer_is_refused_and_a_restarted_one_taken() {
         service.pid(),
     );
     let attempt_end = monotonic_ns();
-    let after = status_after(&recorder, attempt_end + 200_000_000);
+    // The attempts and the 200 ms after them, over which the status below is taken too.
+    let window_end = attempt_end + 200_000_000;
+    let after = status_after(&recorder, window_end);
     assert!(heading_valid(&prefix), "{}", service.log());
 
     // The running pair saw nothing.
@@ -224,7 +226,7 @@ fn a_second_producer_is_refused_and_a_restarted_one_taken() {
     let during: Vec<&AttitudeSolution> = recorded
         .attitudes
         .iter()
-        .filter(|a| a.publish_mono_ns >= attempt_start && a.publish_mono_ns <= attempt_end)
+        .filter(|a| a.publish_mono_ns >= attempt_start && a.publish_mono_ns <= window_end)
         .collect();
     assert!(during.len() > 5, "{}", during.len());
     assert!(
