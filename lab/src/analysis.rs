@@ -259,6 +259,17 @@ pub fn quantities() -> Vec<(&'static str, &'static str, f64)> {
 impl Joined {
     /// Joins the two tables on `t_s` and forms the errors.
     pub fn new(truth: &Table, estimate: &Table) -> Result<Joined, TableError> {
+        Self::build(truth, estimate, true)
+    }
+
+    /// [`Joined::new`] for an estimate table of the heading only (`t_s`, `mode`,
+    /// `heading_rad`, `heading_sigma_rad`, optionally `degraded`): the recorded attitude of
+    /// `ssgc analyze --recording`. No estimates of the coefficients, δ and C_ENH.
+    pub fn heading_only(truth: &Table, attitude: &Table) -> Result<Joined, TableError> {
+        Self::build(truth, attitude, false)
+    }
+
+    fn build(truth: &Table, estimate: &Table, quantities: bool) -> Result<Joined, TableError> {
         let pairs = join_on_time(truth.column("t_s")?, estimate.column("t_s")?);
         let pick = |table: &Table, name: &str, right: bool| -> Result<Vec<f64>, TableError> {
             let column = table.column(name)?;
@@ -279,7 +290,8 @@ impl Joined {
             .map(|s| s * ARCMIN_PER_RAD)
             .collect();
         let mut estimates = Vec::new();
-        for (name, unit, scale) in quantities() {
+        let wanted = if quantities { self::quantities() } else { Vec::new() };
+        for (name, unit, scale) in wanted {
             let truth_values = pick(truth, name, false)?;
             let values = pick(estimate, name, true)?;
             let sigma = pick(estimate, &format!("sigma_{name}"), true)?;

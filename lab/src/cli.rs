@@ -3,8 +3,10 @@
 //!
 //! ```text
 //! ssgc up [--scenario FILE.toml] [--speed N]
-//! ssgc experiment --scenario FILE.toml --out DIR [--speed max]
+//! ssgc experiment --scenario FILE.toml --out DIR [--speed max] [--in-process] [--record]
+//! ssgc experiment --replay FILE.mcap --out DIR [--in-process] [--scenario FILE.toml]
 //! ssgc analyze --scenario FILE.toml --out DIR  (summary.json and figures again)
+//! ssgc analyze --recording FILE.mcap --out DIR
 //! ssgc montecarlo --scenario FILE.toml --runs N --out DIR [--threads T]
 //! ```
 
@@ -34,9 +36,10 @@ pub enum Command {
     },
     /// Run a scenario in lockstep and write truth.csv, estimate.csv, summary.json and plots.
     Experiment {
-        /// Scenario file.
-        #[arg(long, value_name = "FILE.toml")]
-        scenario: PathBuf,
+        /// Scenario file (with --replay: derive the service's inputs from it instead of
+        /// taking those the recording holds).
+        #[arg(long, value_name = "FILE.toml", required_unless_present = "replay")]
+        scenario: Option<PathBuf>,
         /// Output directory (created if needed).
         #[arg(long, value_name = "DIR")]
         out: PathBuf,
@@ -48,8 +51,16 @@ pub enum Command {
         #[arg(long)]
         in_process: bool,
         /// Overrides the scenario's seed.
-        #[arg(long)]
+        #[arg(long, conflicts_with = "replay")]
         seed: Option<u64>,
+        /// Also record the run into DIR/run.mcap (inputs, truth, attitude; the service's
+        /// inputs and the scenario attached), for `--replay` and `ssgc analyze --recording`.
+        #[arg(long)]
+        record: bool,
+        /// Run the service on a recording (of `--record`, `ssgc record` or `ssgc import`)
+        /// instead of the simulator; truth.csv from the recorded truth.
+        #[arg(long, value_name = "FILE.mcap", conflicts_with = "record")]
+        replay: Option<PathBuf>,
     },
     /// N in-process runs (seeds first-seed …): error statistics, NEES and ±3σ containment.
     Montecarlo {
@@ -81,11 +92,21 @@ pub enum Command {
         #[arg(long, value_enum, default_value_t = crate::montecarlo::InitialErrors::Drawn)]
         initial_errors: crate::montecarlo::InitialErrors,
     },
-    /// Redo summary.json and the figures from an experiment's truth.csv and estimate.csv.
+    /// Redo summary.json and the figures from an experiment's truth.csv and estimate.csv,
+    /// or evaluate a recording's attitude (against its truth where it holds one).
     Analyze {
         /// The scenario file of the experiment.
-        #[arg(long, value_name = "FILE.toml")]
-        scenario: PathBuf,
+        #[arg(
+            long,
+            value_name = "FILE.toml",
+            required_unless_present = "recording",
+            conflicts_with = "recording"
+        )]
+        scenario: Option<PathBuf>,
+        /// A recording to evaluate instead (writes truth.csv, attitude.csv, summary.json and
+        /// the heading figure into DIR).
+        #[arg(long, value_name = "FILE.mcap")]
+        recording: Option<PathBuf>,
         /// The experiment's output directory.
         #[arg(long, value_name = "DIR")]
         out: PathBuf,

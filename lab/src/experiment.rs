@@ -35,6 +35,7 @@ use crate::exit;
 use crate::inprocess::InProcessError;
 use crate::launch::{self, LaunchError};
 use crate::plots::{self, PlotError};
+use crate::recording::{self, RecordingRunError, RunIdentity, RUN_MCAP};
 use crate::service_inputs::{write_service_inputs, ServiceInputsError};
 use crate::signals::{self, SignalError};
 use ssgc_service::files::{Calibration, CalibrationError, ConfigError, ServiceConfig};
@@ -96,19 +97,42 @@ pub enum ExperimentError {
     /// The calibration written for the run could not be read back.
     #[error(transparent)]
     Calibration(#[from] CalibrationError),
+    /// A recording could not be made, read or replayed.
+    #[error(transparent)]
+    Recording(#[from] RecordingRunError),
+    /// Neither a scenario nor a recording to replay was given.
+    #[error("give --scenario FILE.toml (or --replay FILE.mcap)")]
+    NoScenario,
 }
 
 impl crate::exit::Failure for ExperimentError {}
 
+/// What `ssgc experiment` was asked for besides the scenario, the output and the speed.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Variant<'a> {
+    /// `--in-process`.
+    pub in_process: bool,
+    /// `--seed`.
+    pub seed: Option<u64>,
+    /// `--record`: also write `DIR/run.mcap`.
+    pub record: bool,
+    /// `--replay FILE.mcap`: the service on a recording instead of the simulator.
+    pub replay: Option<&'a Path>,
+}
+
 /// Runs `ssgc experiment`; returns the exit code.
 pub fn run(
-    scenario_path: &Path,
+    scenario_path: Option<&Path>,
     out: &Path,
     speed: &str,
-    in_process: bool,
-    seed: Option<u64>,
+    variant: Variant<'_>,
 ) -> Result<u8, ExperimentError> {
     signals::install()?;
+    if let Some(file) = variant.replay {
+        return replay(file, scenario_path, out, speed, variant.in_process);
+    }
+    let scenario_path = scenario_path.ok_or(ExperimentError::NoScenario)?;
+    let (in_process, seed) = (variant.in_process, variant.seed);
     let mut scenario = Scenario::load(scenario_path)?;
     if let Some(seed) = seed {
         scenario.seed = seed;
@@ -119,14 +143,22 @@ pub fn run(
     };
     std::fs::create_dir_all(out).map_err(output(out))?;
     let inputs = write_service_inputs(&scenario, &scenario_path.display().to_string(), out)?;
+    let identity = RunIdentity::of(scenario_path, &scenario);
+    let attach = match variant.record {
+        true => Some(recording::attachments(out, scenario_path, &identity)?),
+        false => None,
+    };
     if in_process {
         // The files the service would read, read back: the same settings as over the bus.
         let config = ServiceConfig::load(&inputs.config)?;
         let calibration = Calibration::load(&inputs.calibration)?;
-        let facts = crate::inprocess::run(&scenario, &config, &calibration, out, true)?;
+        let facts =
+            crate::inprocess::run(&scenario, &config, &calibration, out, true, attach.as_deref())?;
+        if attach.is_some() {
+            println!("recorded {}", out.join(RUN_MCAP).display());
+        }
         analyze(
-            scenario_path,
-            &scenario,
+            &identity,
             out,
             Some(RunFacts {
                 processed: facts.processed,
@@ -156,20 +188,39 @@ pub fn run(
         "--seed".into(),
         scenario.seed.to_string().into(),
     ];
-    let (mut service, mut sim) = launch::start_pair(
+    // The recorder subscribes first, so that it misses nothing of the run.
+    let mut recorder = match &attach {
+        Some(files) => Some(recording::start_recorder(
+            &node,
+            &out.join(RUN_MCAP),
+            files,
+            &out.join("record.log"),
+        )?),
+        None => None,
+    };
+    let pair = launch::start_pair(
         &node,
         &service_args,
         &out.join("service.log"),
         &sim_args,
         &out.join("sim.log"),
-    )?;
+    );
+    let (mut service, mut sim) = match pair {
+        Ok(pair) => pair,
+        Err(e) => {
+            stop_all(recorder.as_mut().as_mut_slice(), launch::STOP_GRACE);
+            return Err(e.into());
+        }
+    };
     let started = Instant::now();
 
-    let processed = follow_the_run(&node, &scenario, &mut sim, &mut service);
+    let progress = Progress::of(&scenario);
+    let processed = follow_the_run(&node, progress, &mut sim, &mut service);
     let processed = match processed {
         Ok(n) => n,
         Err(e) => {
             stop_all(&mut [&mut sim, &mut service], launch::STOP_GRACE);
+            stop_all(recorder.as_mut().as_mut_slice(), launch::STOP_GRACE);
             return Err(e);
         }
     };
@@ -181,15 +232,143 @@ pub fn run(
         );
     }
     save_calibration(&node);
-    stop_service(&mut service)?;
+    let stopped = stop_service(&mut service);
+    if let Some(recorder) = recorder.as_mut() {
+        // After the service: its last attitudes are in the recording too.
+        let report = recording::stop_recorder(recorder)?;
+        println!("recorded {}", out.join(RUN_MCAP).display());
+        for line in report {
+            println!("  {line}");
+        }
+    }
+    stopped?;
 
-    analyze(
-        scenario_path,
-        &scenario,
-        out,
-        Some(RunFacts { processed, wall }),
-    )?;
+    analyze(&identity, out, Some(RunFacts { processed, wall }))?;
     Ok(exit::OK)
+}
+
+/// `ssgc experiment --replay FILE --out DIR [--in-process] [--scenario S]`: the service on a
+/// recording, with the inputs the recording holds (or those of `scenario_path`); then the
+/// analysis against the recorded truth.
+fn replay(
+    file: &Path,
+    scenario_path: Option<&Path>,
+    out: &Path,
+    speed: &str,
+    in_process: bool,
+) -> Result<u8, ExperimentError> {
+    let output = |source| ExperimentError::Output {
+        path: out.to_path_buf(),
+        source,
+    };
+    std::fs::create_dir_all(out).map_err(output)?;
+    let recorded = ssgc_recorder::Recording::open(file).map_err(RecordingRunError::from)?;
+    let inputs = recording::replay_inputs(&recorded, scenario_path, out)?;
+    let census = recording::census(&recorded, Some(&out.join("truth.csv")))?;
+    let facts = if in_process {
+        let config = ServiceConfig::load(&inputs.config)?;
+        let calibration = Calibration::load(&inputs.calibration)?;
+        let replayed = crate::inprocess::replay::run(&recorded, &config, &calibration, out)?;
+        if replayed.rejected > 0 {
+            tracing::warn!("the pipeline rejected {} samples", replayed.rejected);
+        }
+        RunFacts {
+            processed: replayed.facts.processed,
+            wall: replayed.facts.wall,
+        }
+    } else {
+        drop(recorded);
+        replay_over_the_bus(file, &inputs, &census, out, speed)?
+    };
+    if census.truth == 0 {
+        println!(
+            "{}: no ssgc/truth recorded: estimate.csv written, no summary or figures",
+            file.display()
+        );
+        return Ok(exit::OK);
+    }
+    analyze(&inputs.identity, out, Some(facts))?;
+    Ok(exit::OK)
+}
+
+/// The service and `ssgc-replay FILE --speed SPEED` as two processes.
+fn replay_over_the_bus(
+    file: &Path,
+    inputs: &recording::ReplayInputs,
+    census: &recording::Census,
+    out: &Path,
+    speed: &str,
+) -> Result<RunFacts, ExperimentError> {
+    let node = client_node().map_err(BusError::from)?;
+    let service_args: Vec<OsString> = vec![
+        "--config".into(),
+        inputs.config.clone().into(),
+        "--calibration".into(),
+        inputs.calibration.clone().into(),
+        "--estimate-csv".into(),
+        out.join("estimate.csv").into(),
+    ];
+    let mut service = launch::start_service(&service_args, Some(&out.join("service.log")))?;
+    let replayer = launch::wait_until_listening(&node, &mut service, launch::READY_TIMEOUT)
+        .map_err(ExperimentError::from)
+        .and_then(|()| {
+            let path = crate::children::locate(recording::REPLAYER).map_err(LaunchError::from)?;
+            let args: Vec<OsString> = vec![file.into(), "--speed".into(), speed.into()];
+            let log = out.join("replay.log");
+            Ok(Child::spawn(recording::REPLAYER, &path, &args, Some(&log))
+                .map_err(LaunchError::from)?)
+        });
+    let mut replayer = match replayer {
+        Ok(r) => r,
+        Err(e) => {
+            stop_all(&mut [&mut service], launch::STOP_GRACE);
+            return Err(e);
+        }
+    };
+    let started = Instant::now();
+    let progress = Progress {
+        epoch_ns: census.first_esg_t_ns,
+        duration_s: census.duration_s(),
+        steps: census.esg,
+    };
+    let processed = match follow_the_run(&node, progress, &mut replayer, &mut service) {
+        Ok(n) => n,
+        Err(e) => {
+            stop_all(&mut [&mut replayer, &mut service], launch::STOP_GRACE);
+            return Err(e);
+        }
+    };
+    let wall = started.elapsed();
+    if processed < census.esg {
+        tracing::warn!(
+            "the service reported {processed} of {} recorded ESG samples processed",
+            census.esg
+        );
+    }
+    save_calibration(&node);
+    stop_service(&mut service)?;
+    Ok(RunFacts { processed, wall })
+}
+
+/// What the progress bar and the drain wait of [`follow_the_run`] go by.
+#[derive(Debug, Clone, Copy)]
+struct Progress {
+    /// t_ns of the first working step.
+    epoch_ns: u64,
+    /// Simulated seconds of the run.
+    duration_s: u64,
+    /// Working steps the service must process.
+    steps: u64,
+}
+
+impl Progress {
+    fn of(scenario: &Scenario) -> Self {
+        Self {
+            epoch_ns: scenario.epoch_ns(),
+            duration_s: scenario.duration_ns() / 1_000_000_000,
+            steps: scenario.working_steps(),
+        }
+    }
 }
 
 /// What the run itself measured (absent when only the analysis is run again).
@@ -204,29 +383,159 @@ pub struct RunFacts {
 /// `ssgc analyze`: the analysis and the figures again, from the CSV files of an experiment.
 pub fn run_analysis_only(scenario_path: &Path, out: &Path) -> Result<u8, ExperimentError> {
     let scenario = Scenario::load(scenario_path)?;
-    analyze(scenario_path, &scenario, out, None)?;
+    analyze(&RunIdentity::of(scenario_path, &scenario), out, None)?;
     Ok(exit::OK)
+}
+
+/// `ssgc analyze --recording FILE --out DIR`: `truth.csv` (if the recording holds truth) and
+/// `attitude.csv` from the recording; against the truth the heading summary and figure of an
+/// experiment, without it the heading and its σ ([`estimates_only`]).
+pub fn run_recording_analysis(file: &Path, out: &Path) -> Result<u8, ExperimentError> {
+    std::fs::create_dir_all(out).map_err(|source| ExperimentError::Output {
+        path: out.to_path_buf(),
+        source,
+    })?;
+    let recorded = ssgc_recorder::Recording::open(file).map_err(RecordingRunError::from)?;
+    let truth_csv = out.join("truth.csv");
+    let census = recording::census(&recorded, Some(&truth_csv))?;
+    let attitude_csv = out.join("attitude.csv");
+    recording::write_attitude_csv(&recorded, &attitude_csv, census.first_esg_t_ns)?;
+    let identity = recording::identity_of(&recorded)?;
+    let attitude = Table::load(&attitude_csv)?;
+    if attitude.is_empty() {
+        println!(
+            "{}: no ssgc/attitude recorded: nothing to evaluate (replay it: ssgc experiment --replay)",
+            file.display()
+        );
+        return Ok(exit::OK);
+    }
+    if census.truth > 0 {
+        let truth = Table::load(&truth_csv)?;
+        let joined = Joined::heading_only(&truth, &attitude)?;
+        write_summary(&joined, &identity, out, None)?;
+    } else {
+        estimates_only(&attitude, &identity, file, out)?;
+    }
+    Ok(exit::OK)
+}
+
+/// Without truth: `summary.json` of the recorded heading σ and modes, and `heading.png`
+/// (heading and its 3σ).
+fn estimates_only(
+    attitude: &Table,
+    identity: &RunIdentity,
+    file: &Path,
+    out: &Path,
+) -> Result<(), ExperimentError> {
+    let t_h: Vec<f64> = attitude.column("t_s")?.iter().map(|t| t / 3600.0).collect();
+    let flags = attitude.column("flags")?;
+    let mode = attitude.column("mode")?;
+    let heading_deg: Vec<f64> = attitude
+        .column("heading_rad")?
+        .iter()
+        .map(|h| h.to_degrees())
+        .collect();
+    let sigma3_arcmin: Vec<f64> = attitude
+        .column("heading_sigma_rad")?
+        .iter()
+        .map(|s| 3.0 * s * crate::format::ARCMIN_PER_RAD)
+        .collect();
+    let rows = t_h.len().max(1) as f64;
+    let share = |bit: u32| flags.iter().filter(|&&f| (f as u32) & bit != 0).count() as f64 / rows;
+    let hours_in = |code: u32| {
+        let n = mode.iter().filter(|&&m| m == f64::from(code)).count() as f64;
+        n / rows * t_h.last().copied().unwrap_or(0.0)
+    };
+    let last_sigma = sigma3_arcmin.iter().rev().find(|s| s.is_finite()).copied();
+    let below = |limit: f64| {
+        crate::analysis::settled_since(&t_h, |i| sigma3_arcmin[i] / 3.0 < limit)
+    };
+    let record = serde_json::json!({
+        "recording": file.display().to_string(),
+        "scenario": identity.scenario,
+        "seed": identity.seed,
+        "truth": false,
+        "attitude_rows": t_h.len(),
+        "duration_h": t_h.last(),
+        "valid_share": share(AttitudeSolution::VALID),
+        "degraded_share": share(AttitudeSolution::HEADING_DEGRADED),
+        "esg_stale_share": share(AttitudeSolution::ESG_STALE),
+        "hours_in_mode": {
+            "init": hours_in(bus_schema::MODE_INIT),
+            "calibration": hours_in(bus_schema::MODE_CALIBRATION),
+            "correction": hours_in(bus_schema::MODE_CORRECTION),
+        },
+        "final_heading_sigma_arcmin": last_sigma.map(|s| s / 3.0),
+        "heading_sigma_below_5arcmin_after_h": below(5.0),
+        "heading_sigma_below_1arcmin_after_h": below(1.0),
+    });
+    let path = out.join("summary.json");
+    let text = serde_json::to_string_pretty(&record).unwrap_or_default() + "\n";
+    std::fs::write(&path, text).map_err(|source| ExperimentError::Output {
+        path: path.clone(),
+        source,
+    })?;
+    let panels = [
+        plots::Panel {
+            y_label: "heading, deg".to_owned(),
+            x: &t_h,
+            y: &heading_deg,
+            three_sigma: None,
+            smoothed: None,
+            range_includes_band: false,
+        },
+        plots::Panel {
+            y_label: "heading 3σ, arcmin".to_owned(),
+            x: &t_h,
+            y: &sigma3_arcmin,
+            three_sigma: None,
+            smoothed: None,
+            range_includes_band: false,
+        },
+    ];
+    let figure = out.join("heading.png");
+    plots::draw_panels(
+        &figure,
+        "Recorded heading and its 3σ (no truth recorded)",
+        "time since the first ESG sample, h",
+        &panels,
+    )?;
+    println!(
+        "{} attitude rows, no truth: summary.json and heading.png in {}",
+        t_h.len(),
+        out.display()
+    );
+    Ok(())
 }
 
 /// Joins `truth.csv` and `estimate.csv` of `out`, writes `summary.json` and the figures.
 fn analyze(
-    scenario_path: &Path,
-    scenario: &Scenario,
+    identity: &RunIdentity,
     out: &Path,
     facts: Option<RunFacts>,
 ) -> Result<(), ExperimentError> {
     let truth = Table::load(&out.join("truth.csv"))?;
     let estimate = Table::load(&out.join("estimate.csv"))?;
     let joined = Joined::new(&truth, &estimate)?;
+    write_summary(&joined, identity, out, facts)
+}
+
+/// `summary.json` and the figures of `joined` into `out`.
+pub(crate) fn write_summary(
+    joined: &Joined,
+    identity: &RunIdentity,
+    out: &Path,
+    facts: Option<RunFacts>,
+) -> Result<(), ExperimentError> {
     let summary = joined.summary();
-    let record = summary_json(&summary, scenario_path, scenario, facts);
+    let record = summary_json(&summary, identity, facts);
     let summary_path = out.join("summary.json");
     let text = serde_json::to_string_pretty(&record).unwrap_or_default() + "\n";
     std::fs::write(&summary_path, text).map_err(|source| ExperimentError::Output {
         path: summary_path.clone(),
         source,
     })?;
-    let figures = plots::draw_figures(&joined, out)?;
+    let figures = plots::draw_figures(joined, out)?;
     print_result(&summary, out, facts.map(|f| f.wall), figures.len());
     Ok(())
 }
@@ -235,14 +544,13 @@ fn analyze(
 /// returns the service's last `esg_processed`.
 fn follow_the_run(
     node: &Node<ipc::Service>,
-    scenario: &Scenario,
+    progress: Progress,
     sim: &mut Child,
     service: &mut Child,
 ) -> Result<u64, ExperimentError> {
     let mut attitude = LazyFeed::<AttitudeSolution>::default();
     let mut status = LazyFeed::<StatusSample>::default();
-    let duration_s = scenario.duration_ns() / 1_000_000_000;
-    let bar = ProgressBar::new(duration_s);
+    let bar = ProgressBar::new(progress.duration_s);
     bar.set_style(
         ProgressStyle::with_template(
             "{elapsed_precise} [{bar:30}] {pos}/{len} s simulated, eta {eta}",
@@ -250,7 +558,7 @@ fn follow_the_run(
         .unwrap_or_else(|_| ProgressStyle::default_bar())
         .progress_chars("=> "),
     );
-    let epoch_ns = scenario.epoch_ns();
+    let epoch_ns = progress.epoch_ns;
     let mut processed = 0;
     loop {
         launch::check_signal()?;
@@ -275,7 +583,7 @@ fn follow_the_run(
         std::thread::sleep(TICK);
     }
     // The simulator is done; the service may still be working through its buffer.
-    let steps = scenario.working_steps();
+    let steps = progress.steps;
     let start = Instant::now();
     while processed < steps && start.elapsed() < DRAIN_TIMEOUT {
         launch::check_signal()?;
@@ -317,15 +625,14 @@ fn stop_service(service: &mut Child) -> Result<(), ExperimentError> {
 /// `summary.json`: the run's identity and the analysis.
 fn summary_json(
     summary: &Summary,
-    scenario_path: &Path,
-    scenario: &Scenario,
+    identity: &RunIdentity,
     facts: Option<RunFacts>,
 ) -> serde_json::Value {
     serde_json::json!({
-        "scenario": scenario_path.display().to_string(),
-        "seed": scenario.seed,
-        "duration_h": scenario.time.duration_h,
-        "working_steps": scenario.working_steps(),
+        "scenario": identity.scenario,
+        "seed": identity.seed,
+        "duration_h": identity.duration_h,
+        "working_steps": identity.working_steps,
         "esg_processed": facts.map(|f| f.processed),
         "wall_time_s": facts.map(|f| f.wall.as_secs_f64()),
         "criteria": {

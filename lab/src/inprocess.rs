@@ -8,9 +8,9 @@
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use bus_schema::{AidingSample, AttitudeSolution, EsgSample, ValidationError};
+use bus_schema::{AidingSample, AttitudeSolution, EsgSample, TruthSample, ValidationError};
 use indicatif::{ProgressBar, ProgressStyle};
-use sensors_sim::payloads::{aiding_sample, esg_sample};
+use sensors_sim::payloads::{aiding_sample, esg_sample, truth_sample};
 use sensors_sim::scenario::Scenario;
 use sensors_sim::sensors::{AidingReading, EsgReading};
 use sensors_sim::simulator::Simulator;
@@ -21,8 +21,10 @@ use ssgc_service::files::estimate_csv::{EstimateCsv, EstimateCsvError, EstimateR
 use ssgc_service::files::{Calibration, CalibrationError, ServiceConfig};
 use ssgc_service::pipeline::settings::{calibration_from_snapshot, prior_from_calibration};
 use ssgc_service::pipeline::{Pipeline, Sink, Stepped};
+use ssgc_recorder::{Compression, Recorded, RecordingError, RecordingWriter};
 
 pub mod pipelined;
+pub mod replay;
 
 /// Why an in-process run failed.
 #[derive(Debug, thiserror::Error)]
@@ -52,6 +54,9 @@ pub enum InProcessError {
         /// The cause.
         source: std::io::Error,
     },
+    /// The recording (`--record`) could not be written, or one to replay not read.
+    #[error(transparent)]
+    Recording(#[from] RecordingError),
     /// A sample failed validation: the simulator and the schema disagree (a bug).
     #[error("sample of step {step} failed validation: {message}")]
     Invalid {
@@ -145,25 +150,96 @@ struct Consumer {
 /// The publisher id of the simulator in a drive (one producer, never restarted).
 const ORIGIN: u128 = 1;
 
+/// A recording written by an in-process run (`ssgc experiment --in-process --record`): the
+/// samples the simulator would publish and the attitudes, `log_time` = their `t_ns` (there is
+/// no receive time in a drive).
+pub struct RecordTap {
+    writer: RecordingWriter,
+    truth_seq: u64,
+}
+
+impl RecordTap {
+    /// Creates `path` with the files `attach` attached (by file name).
+    pub fn create(path: &Path, attach: &[PathBuf]) -> Result<RecordTap, InProcessError> {
+        let mut writer = RecordingWriter::create(path, Compression::Zstd, "ssgc experiment --in-process")?;
+        for file in attach {
+            let data = std::fs::read(file).map_err(|source| InProcessError::Output {
+                path: file.clone(),
+                source,
+            })?;
+            let name = file
+                .file_name()
+                .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+            let media = if name.ends_with(".json") {
+                "application/json"
+            } else {
+                "application/toml"
+            };
+            writer.attach(&name, media, &data, 0)?;
+        }
+        Ok(RecordTap {
+            writer,
+            truth_seq: 0,
+        })
+    }
+
+    fn write(&mut self, sample: &Recorded) -> Result<(), InProcessError> {
+        Ok(self.writer.write(sample, sample.t_ns())?)
+    }
+
+    fn truth(&mut self, epoch: &TruthEpoch) -> Result<(), InProcessError> {
+        let t = TruthSample {
+            seq: self.truth_seq,
+            ..truth_sample(epoch)
+        };
+        self.truth_seq += 1;
+        self.write(&Recorded::Truth(t))
+    }
+
+    /// Finishes the file; returns its size in bytes.
+    pub fn finish(self) -> Result<u64, InProcessError> {
+        Ok(self.writer.finish()?)
+    }
+}
+
+/// Where a drive's results go besides the observer: the estimate rows, a recording.
+#[derive(Default)]
+struct Outputs<'a> {
+    estimate: Option<&'a mut EstimateCsv>,
+    record: Option<&'a mut RecordTap>,
+}
+
+impl Outputs<'_> {
+    fn reborrow(&mut self) -> Outputs<'_> {
+        Outputs {
+            estimate: self.estimate.as_deref_mut(),
+            record: self.record.as_deref_mut(),
+        }
+    }
+}
+
 /// The pipeline's results during a drive: every step to the observer, the rows to the
-/// estimate file if there is one. The attitudes are not looked at.
+/// estimate file if there is one, the attitudes to the recording if there is one.
 struct DriveSink<'a, O> {
     index: u64,
     truth: Option<&'a TruthEpoch>,
     aiding: bool,
     observe: &'a mut O,
-    estimate: Option<&'a mut EstimateCsv>,
+    outputs: Outputs<'a>,
 }
 
 impl<O: FnMut(&StepView) -> Result<(), InProcessError>> Sink for DriveSink<'_, O> {
     type Error = InProcessError;
 
-    fn attitude(&mut self, _: &AttitudeSolution) -> Result<(), InProcessError> {
-        Ok(())
+    fn attitude(&mut self, a: &AttitudeSolution) -> Result<(), InProcessError> {
+        match self.outputs.record.as_deref_mut() {
+            Some(tap) => tap.write(&Recorded::Attitude(*a)),
+            None => Ok(()),
+        }
     }
 
     fn estimate(&mut self, row: &EstimateRow<'_>) -> Result<(), InProcessError> {
-        if let Some(csv) = self.estimate.as_deref_mut() {
+        if let Some(csv) = self.outputs.estimate.as_deref_mut() {
             csv.write(row)?;
         }
         Ok(())
@@ -208,7 +284,7 @@ impl Consumer {
         step: &Produced,
         truth: Option<&TruthEpoch>,
         observe: &mut impl FnMut(&StepView) -> Result<(), InProcessError>,
-        estimate: Option<&mut EstimateCsv>,
+        mut outputs: Outputs<'_>,
         progress: &mut impl FnMut(u64),
     ) -> Result<(), InProcessError> {
         let invalid = |e: ValidationError| InProcessError::Invalid {
@@ -223,15 +299,24 @@ impl Consumer {
                 ..*a
             };
             self.aiding_seq += 1;
+            if let Some(tap) = outputs.record.as_deref_mut() {
+                tap.write(&Recorded::Aiding(a))?;
+            }
             self.pipeline.aiding(&a, ORIGIN, now_ns).map_err(invalid)?;
         }
         let esg = EsgSample { seq: i, ..step.esg };
+        if let Some(tap) = outputs.record.as_deref_mut() {
+            tap.write(&Recorded::Esg(esg))?;
+            if let Some(t) = truth {
+                tap.truth(t)?;
+            }
+        }
         let mut sink = DriveSink {
             index: i,
             truth,
             aiding: step.aiding.is_some(),
             observe,
-            estimate,
+            outputs,
         };
         self.pipeline
             .esg(&esg, ORIGIN, now_ns, &mut sink)?
@@ -271,7 +356,7 @@ pub fn drive(
     observe: impl FnMut(&StepView) -> Result<(), InProcessError>,
     progress: impl FnMut(u64),
 ) -> Result<Driven, InProcessError> {
-    drive_into(scenario, config, calibration, None, observe, progress)
+    drive_into(scenario, config, calibration, Outputs::default(), observe, progress)
 }
 
 /// [`drive`] with the simulator on a thread of its own, [`pipelined::BATCH`] steps ahead at
@@ -284,15 +369,22 @@ pub fn drive_pipelined(
     observe: impl FnMut(&StepView) -> Result<(), InProcessError>,
     progress: impl FnMut(u64),
 ) -> Result<Driven, InProcessError> {
-    drive_pipelined_into(scenario, config, calibration, None, observe, progress)
+    drive_pipelined_into(
+        scenario,
+        config,
+        calibration,
+        Outputs::default(),
+        observe,
+        progress,
+    )
 }
 
-/// [`drive`], the pipeline's estimate rows written into `estimate`.
+/// [`drive`], the pipeline's estimate rows and a recording written into `outputs`.
 fn drive_into(
     scenario: &Scenario,
     config: &ServiceConfig,
     calibration: &Calibration,
-    mut estimate: Option<&mut EstimateCsv>,
+    mut outputs: Outputs<'_>,
     mut observe: impl FnMut(&StepView) -> Result<(), InProcessError>,
     mut progress: impl FnMut(u64),
 ) -> Result<Driven, InProcessError> {
@@ -302,40 +394,49 @@ fn drive_into(
     while let Some((truth, esg, aiding)) = sim.advance() {
         let produced = Produced::from_readings(&esg, aiding.as_ref());
         let truth = aiding.is_some().then_some(truth);
-        let rows = estimate.as_deref_mut();
+        let rows = outputs.reborrow();
         consumer.step(i, &produced, truth, &mut observe, rows, &mut progress)?;
         i += 1;
     }
     Ok(consumer.finish())
 }
 
-/// [`drive_pipelined`], the pipeline's estimate rows written into `estimate`.
+/// [`drive_pipelined`], the pipeline's estimate rows and a recording written into `outputs`.
 fn drive_pipelined_into(
     scenario: &Scenario,
     config: &ServiceConfig,
     calibration: &Calibration,
-    mut estimate: Option<&mut EstimateCsv>,
+    mut outputs: Outputs<'_>,
     mut observe: impl FnMut(&StepView) -> Result<(), InProcessError>,
     mut progress: impl FnMut(u64),
 ) -> Result<Driven, InProcessError> {
     let mut consumer = Consumer::new(config, calibration);
     pipelined::run(scenario, |i, step, truth| {
-        let rows = estimate.as_deref_mut();
+        let rows = outputs.reborrow();
         consumer.step(i, step, truth, &mut observe, rows, &mut progress)
     })?;
     Ok(consumer.finish())
 }
 
 /// Runs `scenario` with the service settings `config` and a-priori `calibration`; writes
-/// `truth.csv`, `estimate.csv` and the final `calibration.toml` into `out`.
+/// `truth.csv`, `estimate.csv` and the final `calibration.toml` into `out`, and with `record`
+/// (the files to attach) the recording `out/run.mcap`.
 pub fn run(
     scenario: &Scenario,
     config: &ServiceConfig,
     calibration: &Calibration,
     out: &Path,
     progress: bool,
+    record: Option<&[PathBuf]>,
 ) -> Result<InProcessFacts, InProcessError> {
     let started = Instant::now();
+    let mut tap = match record {
+        Some(attach) => Some(RecordTap::create(
+            &out.join(crate::recording::RUN_MCAP),
+            attach,
+        )?),
+        None => None,
+    };
     let mut truth = TruthFile::create(&out.join("truth.csv"))?;
     let mut estimate = EstimateCsv::create(&out.join("estimate.csv"), 0)?;
     let total = scenario.working_steps();
@@ -364,7 +465,10 @@ pub fn run(
     };
     // Two threads when there are two CPUs: the same rows either way.
     let two_cpus = std::thread::available_parallelism().is_ok_and(|n| n.get() >= 2);
-    let rows = Some(&mut estimate);
+    let rows = Outputs {
+        estimate: Some(&mut estimate),
+        record: tap.as_mut(),
+    };
     let driven = if two_cpus {
         drive_pipelined_into(scenario, config, calibration, rows, write_truth, show)
     } else {
@@ -373,6 +477,9 @@ pub fn run(
     // The files hold the run so far, also when it was stopped.
     truth.flush()?;
     estimate.flush()?;
+    if let Some(tap) = tap {
+        tap.finish()?;
+    }
     let driven = driven?;
     if let Some(bar) = bar {
         bar.finish_and_clear();

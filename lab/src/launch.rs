@@ -106,18 +106,36 @@ pub fn start_sim(args: &[OsString], log: Option<&Path>) -> Result<Child, LaunchE
     Ok(Child::spawn(SIM, &locate(SIM)?, args, log)?)
 }
 
+/// Subscribers of `ssgc/esg` now (0 if it does not exist).
+pub fn esg_subscribers(node: &Node<ipc::Service>) -> usize {
+    ports::open_existing::<_, EsgSample>(node)
+        .map(|esg| esg.dynamic_config().number_of_subscribers())
+        .unwrap_or(0)
+}
+
 /// Waits until `ssgc/esg` has a subscriber (the service is ready for the simulator).
 pub fn wait_until_listening(
     node: &Node<ipc::Service>,
     service: &mut Child,
     timeout: Duration,
 ) -> Result<(), LaunchError> {
+    wait_for_esg_subscribers(node, service, timeout, 0)
+}
+
+/// Waits until `ssgc/esg` has more than `before` subscribers (the service started after
+/// `before` others, e.g. a recorder, subscribed).
+pub fn wait_for_esg_subscribers(
+    node: &Node<ipc::Service>,
+    service: &mut Child,
+    timeout: Duration,
+    before: usize,
+) -> Result<(), LaunchError> {
     let start = Instant::now();
     loop {
         check_signal()?;
         check_running(service)?;
         if let Ok(esg) = ports::open_existing::<_, EsgSample>(node) {
-            if esg.dynamic_config().number_of_subscribers() > 0 {
+            if esg.dynamic_config().number_of_subscribers() > before {
                 tracing::debug!("{SERVICE} listens after {:?}", start.elapsed());
                 return Ok(());
             }
@@ -141,8 +159,9 @@ pub fn start_pair(
     sim_args: &[OsString],
     sim_log: &Path,
 ) -> Result<(Child, Child), LaunchError> {
+    let before = esg_subscribers(node);
     let mut service = start_service(service_args, Some(service_log))?;
-    let sim = wait_until_listening(node, &mut service, READY_TIMEOUT)
+    let sim = wait_for_esg_subscribers(node, &mut service, READY_TIMEOUT, before)
         .and_then(|()| start_sim(sim_args, Some(sim_log)));
     match sim {
         Ok(sim) => Ok((service, sim)),

@@ -14,6 +14,7 @@
 //! | [`up`], [`experiment`] | the two run commands |
 //! | [`columns`], [`analysis`], [`plots`] | CSV columns, the evaluation, the figures |
 //! | [`inprocess`], [`montecarlo`] | simulator + core in one process; N seeded runs, NEES and containment |
+//! | [`recording`] | `--record`, `--replay`, `analyze --recording`: MCAP recordings of runs |
 
 pub use ssgc_client::{bus, control, exit, format, signals};
 
@@ -26,5 +27,6 @@ pub mod inprocess;
 pub mod launch;
 pub mod montecarlo;
 pub mod plots;
+pub mod recording;
 pub mod service_inputs;
 pub mod up;

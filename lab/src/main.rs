@@ -37,7 +37,17 @@ fn main() -> ExitCode {
             speed,
             in_process,
             seed,
-        } => finish(experiment::run(&scenario, &out, &speed, in_process, seed)),
+            record,
+            replay,
+        } => {
+            let variant = experiment::Variant {
+                in_process,
+                seed,
+                record,
+                replay: replay.as_deref(),
+            };
+            finish(experiment::run(scenario.as_deref(), &out, &speed, variant))
+        }
         Command::Montecarlo {
             scenario,
             runs,
@@ -62,8 +72,14 @@ fn main() -> ExitCode {
             };
             finish(montecarlo::run(&scenario, &out, &options))
         }
-        Command::Analyze { scenario, out } => {
-            finish(experiment::run_analysis_only(&scenario, &out))
-        }
+        Command::Analyze {
+            scenario,
+            recording,
+            out,
+        } => match (scenario, recording) {
+            (_, Some(file)) => finish(experiment::run_recording_analysis(&file, &out)),
+            (Some(scenario), None) => finish(experiment::run_analysis_only(&scenario, &out)),
+            (None, None) => finish(Err(experiment::ExperimentError::NoScenario)),
+        },
     }
 }

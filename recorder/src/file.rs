@@ -288,6 +288,27 @@ impl RecordingWriter {
         Ok(w)
     }
 
+    /// Attaches a file (MCAP attachment record, e.g. the scenario a run was made from, so that
+    /// [`Recording::attachment`] finds it again), stamped `time_ns`.
+    pub fn attach(
+        &mut self,
+        name: &str,
+        media_type: &str,
+        data: &[u8],
+        time_ns: u64,
+    ) -> Result<(), RecordingError> {
+        let attachment = mcap::Attachment {
+            log_time: time_ns,
+            create_time: time_ns,
+            name: name.to_owned(),
+            media_type: media_type.to_owned(),
+            data: std::borrow::Cow::Borrowed(data),
+        };
+        self.writer
+            .attach(&attachment)
+            .map_err(|e| write_error(&self.path, e))
+    }
+
     /// Adds the schema and channel of `kind` (once; later calls do nothing).
     pub fn add(&mut self, kind: Kind) -> Result<(), RecordingError> {
         let slot = Kind::ALL.iter().position(|k| *k == kind).unwrap_or(0);
@@ -388,6 +409,25 @@ impl Recording {
     /// The file.
     pub fn path(&self) -> &Path {
         &self.path
+    }
+
+    /// The data of the first attachment named `name` (see [`RecordingWriter::attach`]); read
+    /// record by record, so a torn file still yields an attachment written before the tear.
+    pub fn attachment(&self, name: &str) -> Option<Vec<u8>> {
+        let options = Options::IgnoreEndMagic.into();
+        let reader = mcap::read::LinearReader::new_with_options(&self.bytes, options).ok()?;
+        for record in reader {
+            match record {
+                Ok(mcap::records::Record::Attachment { header, data, .. })
+                    if header.name == name =>
+                {
+                    return Some(data.into_owned());
+                }
+                Ok(_) => {}
+                Err(_) => return None,
+            }
+        }
+        None
     }
 
     /// The typed samples in file (log) order; after an error the iterator ends.

@@ -26,7 +26,7 @@ use iceoryx2::service::static_config::messaging_pattern::MessagingPattern;
 use iceoryx2::waitset::WaitSetRunResult;
 use ssgc_recorder::{Compression, Kind, Recorded, RecordingError, RecordingWriter};
 
-const USAGE: &str = "usage: ssgc-record --out FILE.mcap [--duration-s S] [--services esg,aiding,truth,attitude,status] [--compression zstd|lz4|none]";
+const USAGE: &str = "usage: ssgc-record --out FILE.mcap [--duration-s S] [--services esg,aiding,truth,attitude,status] [--compression zstd|lz4|none] [--attach FILE]...";
 /// How often new services are looked for (without `--services`).
 const DISCOVERY_INTERVAL: Duration = Duration::from_millis(500);
 /// How often the current chunk is closed: at most this much is lost to a SIGKILL.
@@ -47,12 +47,15 @@ struct Cli {
     duration: Option<Duration>,
     services: Option<Vec<Kind>>,
     compression: Compression,
+    /// Files attached to the recording (`--attach`), with their contents.
+    attach: Vec<(String, Vec<u8>)>,
 }
 
 fn parse_args() -> Result<Option<Cli>, String> {
     let mut args = std::env::args().skip(1);
     let (mut out, mut duration, mut services) = (None, None, None);
     let mut compression = Compression::Zstd;
+    let mut attach = Vec::new();
     while let Some(arg) = args.next() {
         let mut value = |name: &str| args.next().ok_or(format!("{name} needs a value"));
         match arg.as_str() {
@@ -72,6 +75,16 @@ fn parse_args() -> Result<Option<Cli>, String> {
                 compression = Compression::parse(&v)
                     .ok_or(format!("--compression: {v:?} is not zstd, lz4 or none"))?;
             }
+            "--attach" => {
+                let path = std::path::PathBuf::from(value("--attach")?);
+                let data = std::fs::read(&path)
+                    .map_err(|e| format!("--attach {}: {e}", path.display()))?;
+                let name = path.file_name().map_or_else(
+                    || path.display().to_string(),
+                    |n| n.to_string_lossy().into_owned(),
+                );
+                attach.push((name, data));
+            }
             "-h" | "--help" => return Ok(None),
             other => return Err(format!("unknown option {other:?}")),
         }
@@ -82,6 +95,7 @@ fn parse_args() -> Result<Option<Cli>, String> {
         duration,
         services,
         compression,
+        attach,
     }))
 }
 
@@ -358,7 +372,10 @@ fn spawn_writer(
 
 fn run(cli: &Cli, mut stop: bool) -> Result<(), RunError> {
     let node = ports::node("ssgc-record")?;
-    let writer = RecordingWriter::create(&cli.out, cli.compression, "ssgc-record")?;
+    let mut writer = RecordingWriter::create(&cli.out, cli.compression, "ssgc-record")?;
+    for (name, data) in &cli.attach {
+        writer.attach(name, media_type(name), data, utc_now_ns())?;
+    }
     let (tx, rx) = mpsc::channel();
     let writing = spawn_writer(writer, rx);
     let mut taps = Taps {
@@ -529,4 +546,14 @@ fn drain_all(
         list.clear();
     }
     Ok(())
+}
+
+/// The media type of an attached file, from its extension.
+fn media_type(name: &str) -> &'static str {
+    match name.rsplit_once('.').map(|(_, e)| e) {
+        Some("toml") => "application/toml",
+        Some("json") => "application/json",
+        Some("csv") => "text/csv",
+        _ => "application/octet-stream",
+    }
 }
