@@ -290,7 +290,11 @@ impl Joined {
             .map(|s| s * ARCMIN_PER_RAD)
             .collect();
         let mut estimates = Vec::new();
-        let wanted = if quantities { self::quantities() } else { Vec::new() };
+        let wanted = if quantities {
+            self::quantities()
+        } else {
+            Vec::new()
+        };
         for (name, unit, scale) in wanted {
             let truth_values = pick(truth, name, false)?;
             let values = pick(estimate, name, true)?;

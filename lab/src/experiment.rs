@@ -152,8 +152,14 @@ pub fn run(
         // The files the service would read, read back: the same settings as over the bus.
         let config = ServiceConfig::load(&inputs.config)?;
         let calibration = Calibration::load(&inputs.calibration)?;
-        let facts =
-            crate::inprocess::run(&scenario, &config, &calibration, out, true, attach.as_deref())?;
+        let facts = crate::inprocess::run(
+            &scenario,
+            &config,
+            &calibration,
+            out,
+            true,
+            attach.as_deref(),
+        )?;
         if attach.is_some() {
             println!("recorded {}", out.join(RUN_MCAP).display());
         }
@@ -447,9 +453,8 @@ fn estimates_only(
         n / rows * t_h.last().copied().unwrap_or(0.0)
     };
     let last_sigma = sigma3_arcmin.iter().rev().find(|s| s.is_finite()).copied();
-    let below = |limit: f64| {
-        crate::analysis::settled_since(&t_h, |i| sigma3_arcmin[i] / 3.0 < limit)
-    };
+    let below =
+        |limit: f64| crate::analysis::settled_since(&t_h, |i| sigma3_arcmin[i] / 3.0 < limit);
     let record = serde_json::json!({
         "recording": file.display().to_string(),
         "scenario": identity.scenario,

@@ -16,12 +16,12 @@ use sensors_sim::sensors::{AidingReading, EsgReading};
 use sensors_sim::simulator::Simulator;
 use sensors_sim::truth::TruthEpoch;
 use sensors_sim::truth_file::{TruthFile, TruthFileError};
+use ssgc_recorder::{Compression, Recorded, RecordingError, RecordingWriter};
 use ssgc_service::core::estimator::{Estimator, SigmaDeferred, StepError, StepOutput};
 use ssgc_service::files::estimate_csv::{EstimateCsv, EstimateCsvError, EstimateRow};
 use ssgc_service::files::{Calibration, CalibrationError, ServiceConfig};
 use ssgc_service::pipeline::settings::{calibration_from_snapshot, prior_from_calibration};
 use ssgc_service::pipeline::{Pipeline, Sink, Stepped};
-use ssgc_recorder::{Compression, Recorded, RecordingError, RecordingWriter};
 
 pub mod pipelined;
 pub mod replay;
@@ -161,7 +161,8 @@ pub struct RecordTap {
 impl RecordTap {
     /// Creates `path` with the files `attach` attached (by file name).
     pub fn create(path: &Path, attach: &[PathBuf]) -> Result<RecordTap, InProcessError> {
-        let mut writer = RecordingWriter::create(path, Compression::Zstd, "ssgc experiment --in-process")?;
+        let mut writer =
+            RecordingWriter::create(path, Compression::Zstd, "ssgc experiment --in-process")?;
         for file in attach {
             let data = std::fs::read(file).map_err(|source| InProcessError::Output {
                 path: file.clone(),
@@ -356,7 +357,14 @@ pub fn drive(
     observe: impl FnMut(&StepView) -> Result<(), InProcessError>,
     progress: impl FnMut(u64),
 ) -> Result<Driven, InProcessError> {
-    drive_into(scenario, config, calibration, Outputs::default(), observe, progress)
+    drive_into(
+        scenario,
+        config,
+        calibration,
+        Outputs::default(),
+        observe,
+        progress,
+    )
 }
 
 /// [`drive`] with the simulator on a thread of its own, [`pipelined::BATCH`] steps ahead at

@@ -180,7 +180,8 @@ pub fn start_recorder(
         args.extend(["--attach".into(), path.into()]);
     }
     let path = locate(RECORDER).map_err(LaunchError::from)?;
-    let mut recorder = Child::spawn(RECORDER, &path, &args, Some(log)).map_err(LaunchError::from)?;
+    let mut recorder =
+        Child::spawn(RECORDER, &path, &args, Some(log)).map_err(LaunchError::from)?;
     let start = Instant::now();
     loop {
         let ready = subscribers::<EsgSample>(node) > 0
@@ -308,13 +309,11 @@ pub fn replay_inputs(
 pub fn identity_of(recording: &Recording) -> Result<RunIdentity, RecordingRunError> {
     let file = recording.path();
     match recording.attachment(IDENTITY_ATTACHMENT) {
-        Some(json) => {
-            serde_json::from_slice(&json).map_err(|e| RecordingRunError::BadAttachment {
-                path: file.to_path_buf(),
-                name: IDENTITY_ATTACHMENT,
-                detail: e.to_string(),
-            })
-        }
+        Some(json) => serde_json::from_slice(&json).map_err(|e| RecordingRunError::BadAttachment {
+            path: file.to_path_buf(),
+            name: IDENTITY_ATTACHMENT,
+            detail: e.to_string(),
+        }),
         None => Ok(RunIdentity {
             scenario: file.display().to_string(),
             seed: None,

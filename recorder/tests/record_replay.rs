@@ -245,6 +245,12 @@ fn a_lockstep_recording_is_lossless_and_its_replay_reproduces_the_estimates() {
         report.contains("ssgc/truth: received 180 (seq 0..179), missed 0"),
         "{report}"
     );
+    // The attitude too: a lockstep recorder is at most an ESG buffer behind the service.
+    let attitude = report
+        .lines()
+        .find(|l| l.starts_with("ssgc/attitude: received"))
+        .unwrap_or_else(|| panic!("no attitude line in {report}"));
+    assert!(attitude.contains(", missed 0,"), "{attitude}");
     // In log order the aiding of a step comes right before its ESG sample.
     let rec = Recording::open(&recording).unwrap();
     let mut pending_aiding: Option<u64> = None;
