@@ -16,3 +16,9 @@ if ! { command -v gpsd >/dev/null && command -v gpspipe >/dev/null; }; then
     apt-get install -y -qq --no-install-recommends gpsd gpsd-clients >/dev/null
     command -v gpsd >/dev/null && command -v gpspipe >/dev/null
 fi
+
+# recording: the iceoryx2 CLI at the bus's version (tests/tests/iox2_cli.rs runs
+# `iox2 service record|replay` on our services). Built from crates.io, ≈ 5 min on 2 cores.
+if ! iox2 --version 2>/dev/null | grep -q "0\.10\.0"; then
+    cargo install --quiet --locked iceoryx2-cli --version 0.10.0
+fi
