@@ -233,7 +233,9 @@ pub fn stop_recorder(recorder: &mut Child) -> Result<Vec<String>, RecordingRunEr
         .unwrap_or_default();
     let lines: Vec<String> = text
         .lines()
-        .filter(|l| l.starts_with("ssgc/") && l.contains(": received "))
+        .filter(|l| {
+            (l.starts_with("ssgc/") && l.contains(": received ")) || l.starts_with("recorded ")
+        })
         .map(str::to_owned)
         .collect();
     for topic in LOSSLESS {

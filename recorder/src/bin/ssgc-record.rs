@@ -492,9 +492,11 @@ fn run(cli: &Cli, mut stop: bool) -> Result<(), RunError> {
         .join()
         .map_err(|_| RunError::Bus("the writing thread panicked".to_owned()))??;
     let wall = started.elapsed().as_secs_f64();
+    let cpu = cpu_seconds();
     println!(
-        "recorded {} in {wall:.1} s: {bytes} bytes",
-        cli.out.display()
+        "recorded {} in {wall:.1} s: {bytes} bytes, CPU {cpu:.2} s ({:.2} % of a core)",
+        cli.out.display(),
+        100.0 * cpu / wall.max(1e-9)
     );
     let mut taps_sorted: Vec<_> = taps.taps.iter().collect();
     taps_sorted.sort_by_key(|t| t.kind());
@@ -556,4 +558,15 @@ fn media_type(name: &str) -> &'static str {
         Some("csv") => "text/csv",
         _ => "application/octet-stream",
     }
+}
+
+/// User and system CPU time of this process so far (both threads), s.
+fn cpu_seconds() -> f64 {
+    // SAFETY: getrusage writes into the struct it is given.
+    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    if unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut usage) } != 0 {
+        return f64::NAN;
+    }
+    let seconds = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    seconds(usage.ru_utime) + seconds(usage.ru_stime)
 }
