@@ -35,12 +35,17 @@ const FLUSH_INTERVAL: Duration = Duration::from_secs(1);
 const TICK: Duration = Duration::from_millis(100);
 /// How often the writing thread takes what was received.
 const WRITE_INTERVAL: Duration = Duration::from_millis(50);
-/// A drain that took fewer samples than this is not under lockstep pressure: the next wait is
-/// put off by [`COALESCE`], so that a 100 Hz stream is drained in groups (the buffers hold
-/// 160 ms of attitude and 640 ms of ESG at 100 Hz).
+/// Below this rate of samples (all topics) the streams are paced, not in lockstep: a drain of
+/// fewer than [`SMALL_DRAIN`] samples puts the next wait off by [`COALESCE`], so that a 100 Hz
+/// stream (≈ 200 samples/s) is drained in groups. Above it nothing waits: in lockstep the
+/// simulator is held back by this recorder's ESG buffer, and a pause would stall it.
+const PACED_RATE: f64 = 1_000.0;
+/// See [`PACED_RATE`].
 const SMALL_DRAIN: usize = 8;
-/// See [`SMALL_DRAIN`].
+/// See [`PACED_RATE`] (the buffers hold 5 s of attitude and 640 ms of ESG at 100 Hz).
 const COALESCE: Duration = Duration::from_millis(20);
+/// The window over which the rate of [`PACED_RATE`] is measured.
+const RATE_WINDOW: Duration = Duration::from_millis(100);
 
 struct Cli {
     out: std::path::PathBuf,
@@ -394,6 +399,8 @@ fn run(cli: &Cli, mut stop: bool) -> Result<(), RunError> {
     let started = Instant::now();
     let mut last_discovery: Option<Instant> = None;
     let mut per_topic: Vec<Vec<(u64, Recorded)>> = Vec::new();
+    // Paced streams until the rate says otherwise (see PACED_RATE).
+    let (mut paced, mut window_start, mut window_samples) = (true, Instant::now(), 0usize);
     eprintln!(
         "ssgc-record: recording into {} (Ctrl-C to finish)",
         cli.out.display()
@@ -463,6 +470,12 @@ fn run(cli: &Cli, mut stop: bool) -> Result<(), RunError> {
             let mut batch = Vec::new();
             drain_all(&mut taps.taps, &mut per_topic, &mut batch)?;
             let small = batch.len() < SMALL_DRAIN;
+            window_samples += batch.len();
+            if window_start.elapsed() >= RATE_WINDOW {
+                let rate = window_samples as f64 / window_start.elapsed().as_secs_f64();
+                paced = rate < PACED_RATE;
+                (window_start, window_samples) = (Instant::now(), 0);
+            }
             if !batch.is_empty() && tx.send(ToWriter::Batch(batch)).is_err() {
                 // The writer stopped on an error: its result says which.
                 failed = true;
@@ -476,7 +489,7 @@ fn run(cli: &Cli, mut stop: bool) -> Result<(), RunError> {
             if stop || rediscover {
                 break;
             }
-            if small {
+            if small && paced {
                 std::thread::sleep(COALESCE);
             }
         }
