@@ -132,10 +132,16 @@ pub const ESG: PubSubQos = lossless(ESG_SERVICE, ESG_EVENT, 64);
 pub const AIDING: PubSubQos = lossless(AIDING_SERVICE, AIDING_EVENT, 16);
 /// `ssgc/truth`: lossless.
 pub const TRUTH: PubSubQos = lossless(TRUTH_SERVICE, TRUTH_EVENT, 16);
-/// `ssgc/attitude`: latest value; clients buffer 4, a recorder up to 512. In lockstep the
-/// service is at most one ESG buffer (64) ahead of a recorder that also takes `ssgc/esg`, so
-/// the attitudes it has not yet taken stay far below 512: the recording is lossless.
-pub const ATTITUDE: PubSubQos = latest(ATTITUDE_SERVICE, ATTITUDE_EVENT, 512, 4);
+/// `ssgc/attitude`: latest value; clients buffer 4, a recorder up to 4 ESG buffers. In
+/// lockstep a recorder that also takes `ssgc/esg` holds the simulator back, so the attitudes
+/// published and not yet taken stay below its own ESG buffer plus the service's (the service
+/// lags the simulator by at most its queue) plus a few held ones: the recording is lossless.
+pub const ATTITUDE: PubSubQos = latest(
+    ATTITUDE_SERVICE,
+    ATTITUDE_EVENT,
+    4 * ESG.subscriber_max_buffer_size,
+    4,
+);
 /// `ssgc/status`: latest value; clients buffer 2 (up to 4 on request).
 pub const STATUS: PubSubQos = latest(STATUS_SERVICE, STATUS_EVENT, 4, 2);
 

@@ -22,7 +22,7 @@ use iceoryx2::prelude::*;
 use sensors_sim::scenario::Scenario;
 use sensors_sim::truth_csv::TRUTH_CSV_COLUMNS;
 use sensors_sim::truth_file::T_NS_COLUMN;
-use ssgc_recorder::{Recorded, Recording, RecordingError};
+use ssgc_recorder::{Kind, Recorded, Recording, RecordingError};
 
 use crate::children::{locate, stop_all, Child, Stopped};
 use crate::launch::{self, LaunchError};
@@ -351,7 +351,7 @@ pub fn write_attitude_csv(
     let mut failed = None;
     let mut rows = 0;
     writeln!(w, "{}", ATTITUDE_COLUMNS.join(",")).map_err(output(path))?;
-    for_each_entry(recording, |sample| {
+    for_each_entry(recording, &[Kind::Attitude], |sample| {
         if let (Recorded::Attitude(a), None) = (sample, &failed) {
             let degraded = u8::from(a.has(AttitudeSolution::HEADING_DEGRADED));
             let line = writeln!(
@@ -405,13 +405,15 @@ impl Census {
     }
 }
 
-/// Every entry of `recording` to `visit`, in file order; a torn end stops the pass with a
-/// warning (the complete messages count), any other damage is an error.
+/// Every entry of the topics `kinds` of `recording` to `visit`, in file order (the others are
+/// not decoded); a torn end stops the pass with a warning (the complete messages count), any
+/// other damage is an error.
 pub fn for_each_entry(
     recording: &Recording,
+    kinds: &[Kind],
     mut visit: impl FnMut(&Recorded) -> Result<(), RecordingRunError>,
 ) -> Result<Option<u64>, RecordingRunError> {
-    for entry in recording.entries() {
+    for entry in recording.entries_of(kinds) {
         match entry {
             Ok(e) => visit(&e.sample)?,
             Err(RecordingError::Truncated { path, messages }) => {
@@ -427,12 +429,22 @@ pub fn for_each_entry(
     Ok(None)
 }
 
-/// Counts the samples of `recording` and writes its truth to `truth` (truth.csv's columns,
-/// t_s from the first ESG sample) if it holds any and `truth` is given.
-pub fn census(recording: &Recording, truth: Option<&Path>) -> Result<Census, RecordingRunError> {
+/// Counts the samples of `recording` (the attitude only with `attitude`: decoding it costs
+/// as much as the inputs) and writes its truth to `truth` (truth.csv's columns, t_s from the
+/// first ESG sample) if it holds any and `truth` is given.
+pub fn census(
+    recording: &Recording,
+    truth: Option<&Path>,
+    attitude: bool,
+) -> Result<Census, RecordingRunError> {
     let mut c = Census::default();
     let mut truths = Vec::new();
-    c.truncated_after = for_each_entry(recording, |sample| {
+    let kinds: &[Kind] = if attitude {
+        &[Kind::Esg, Kind::Aiding, Kind::Truth, Kind::Attitude]
+    } else {
+        &[Kind::Esg, Kind::Aiding, Kind::Truth]
+    };
+    c.truncated_after = for_each_entry(recording, kinds, |sample| {
         match sample {
             Recorded::Esg(s) => {
                 if c.esg == 0 {

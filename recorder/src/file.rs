@@ -432,6 +432,20 @@ impl Recording {
 
     /// The typed samples in file (log) order; after an error the iterator ends.
     pub fn entries(&self) -> Entries<'_> {
+        self.entries_of(&Kind::ALL)
+    }
+
+    /// Topic and `t_ns` (the MCAP `publish_time`) of every message in file order, with the
+    /// structure checked (chunk CRCs, channels, schemas) but no message decoded: a fast first
+    /// look. Ends with [`RecordingError::Truncated`] at a torn end, as [`Recording::entries`].
+    pub fn headers(&self) -> Headers<'_> {
+        Headers(self.entries_of(&[]))
+    }
+
+    /// [`Recording::entries`] of the topics `kinds` only: the messages of the others are
+    /// checked for their channel but not decoded (a replay of the inputs skips the attitude and
+    /// status, half of a recording's messages).
+    pub fn entries_of(&self, kinds: &[Kind]) -> Entries<'_> {
         let stream = MessageStream::new_with_options(
             &self.bytes,
             Options::IgnoreEndMagic | Options::ValidateChunkCrcs,
@@ -440,6 +454,7 @@ impl Recording {
             path: &self.path,
             stream: stream.map_err(|e| e.to_string()),
             checked: Vec::new(),
+            wanted: kinds.to_vec(),
             messages: 0,
             done: false,
             finished: self.bytes.ends_with(mcap::MAGIC) && self.bytes.len() > 2 * mcap::MAGIC.len(),
@@ -453,6 +468,8 @@ pub struct Entries<'a> {
     stream: Result<MessageStream<'a>, String>,
     /// Channel ids already checked, with their topic.
     checked: Vec<(u16, Kind)>,
+    /// The topics decoded and yielded.
+    wanted: Vec<Kind>,
     messages: u64,
     done: bool,
     /// The file ends with the closing magic (a finished recording).
@@ -460,7 +477,7 @@ pub struct Entries<'a> {
 }
 
 impl Entries<'_> {
-    fn fail(&mut self, e: RecordingError) -> Option<Result<Entry, RecordingError>> {
+    fn failed(&mut self, e: RecordingError) -> Option<Result<Read, RecordingError>> {
         self.done = true;
         Some(Err(e))
     }
@@ -503,6 +520,43 @@ impl Iterator for Entries<'_> {
     type Item = Result<Entry, RecordingError>;
 
     fn next(&mut self) -> Option<Self::Item> {
+        loop {
+            match self.next_message()? {
+                Ok(Read::Decoded(entry)) => return Some(Ok(entry)),
+                Ok(Read::Skipped(..)) => continue,
+                Err(e) => return Some(Err(e)),
+            }
+        }
+    }
+}
+
+/// One message read: decoded (a wanted topic) or only looked at.
+enum Read {
+    Decoded(Entry),
+    /// Topic and `publish_time` (the sample's `t_ns`) of a message not decoded.
+    Skipped(Kind, u64),
+}
+
+/// Iterator of [`Recording::headers`]: topic and `t_ns` of every message, not decoded.
+pub struct Headers<'a>(Entries<'a>);
+
+impl Iterator for Headers<'_> {
+    type Item = Result<(Kind, u64), RecordingError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        loop {
+            match self.0.next_message()? {
+                Ok(Read::Skipped(kind, t_ns)) => return Some(Ok((kind, t_ns))),
+                Ok(Read::Decoded(e)) => return Some(Ok((e.sample.kind(), e.sample.t_ns()))),
+                Err(e) => return Some(Err(e)),
+            }
+        }
+    }
+}
+
+impl Entries<'_> {
+    /// The next message, decoded if its topic is wanted; `None` at the end.
+    fn next_message(&mut self) -> Option<Result<Read, RecordingError>> {
         if self.done {
             return None;
         }
@@ -510,7 +564,7 @@ impl Iterator for Entries<'_> {
             Ok(stream) => stream.next(),
             Err(detail) => {
                 let detail = detail.clone();
-                return self.fail(RecordingError::Corrupt {
+                return self.failed(RecordingError::Corrupt {
                     path: self.path.to_path_buf(),
                     messages: 0,
                     detail,
@@ -525,21 +579,21 @@ impl Iterator for Entries<'_> {
             // The data ended cleanly but the file has no closing magic: cut at a record edge.
             None => {
                 let messages = self.messages;
-                return self.fail(RecordingError::Truncated {
+                return self.failed(RecordingError::Truncated {
                     path: self.path.to_path_buf(),
                     messages,
                 });
             }
             Some(Err(McapError::UnexpectedEof | McapError::UnexpectedEoc)) => {
                 let messages = self.messages;
-                return self.fail(RecordingError::Truncated {
+                return self.failed(RecordingError::Truncated {
                     path: self.path.to_path_buf(),
                     messages,
                 });
             }
             Some(Err(e)) => {
                 let messages = self.messages;
-                return self.fail(RecordingError::Corrupt {
+                return self.failed(RecordingError::Corrupt {
                     path: self.path.to_path_buf(),
                     messages,
                     detail: e.to_string(),
@@ -549,21 +603,25 @@ impl Iterator for Entries<'_> {
         };
         let kind = match self.check_channel(&message.channel) {
             Ok(kind) => kind,
-            Err(e) => return self.fail(e),
+            Err(e) => return self.failed(e),
         };
+        if !self.wanted.contains(&kind) {
+            self.messages += 1;
+            return Some(Ok(Read::Skipped(kind, message.publish_time)));
+        }
         let decoded = std::str::from_utf8(&message.data)
             .map_err(|e| DecodeError::Syntax(e.to_string()))
             .and_then(|text| Recorded::decode(kind, text));
         match decoded {
             Ok(sample) => {
                 self.messages += 1;
-                Some(Ok(Entry {
+                Some(Ok(Read::Decoded(Entry {
                     log_time_ns: message.log_time,
                     publish_time_ns: message.publish_time,
                     sample,
-                }))
+                })))
             }
-            Err(source) => self.fail(RecordingError::BadMessage {
+            Err(source) => self.failed(RecordingError::BadMessage {
                 path: self.path.to_path_buf(),
                 topic: kind.service(),
                 sequence: message.sequence,

@@ -16,5 +16,5 @@ pub mod import;
 pub mod json;
 pub mod topics;
 
-pub use file::{Compression, Entry, Recorded, Recording, RecordingError, RecordingWriter};
+pub use file::{Compression, Entry, Headers, Recorded, Recording, RecordingError, RecordingWriter};
 pub use topics::Kind;

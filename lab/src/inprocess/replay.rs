@@ -6,7 +6,7 @@
 use std::path::Path;
 use std::time::Instant;
 
-use ssgc_recorder::{Recorded, Recording};
+use ssgc_recorder::{Kind, Recorded, Recording};
 use ssgc_service::files::estimate_csv::EstimateCsv;
 use ssgc_service::files::{Calibration, ServiceConfig};
 use ssgc_service::pipeline::settings::calibration_from_snapshot;
@@ -39,7 +39,7 @@ pub fn run(
     let mut rejected = 0u64;
     let mut index = 0u64;
     let mut observe = |_: &StepView| Ok(());
-    let result = for_each_entry(recording, |sample| {
+    let result = for_each_entry(recording, &[Kind::Esg, Kind::Aiding], |sample| {
         match sample {
             Recorded::Aiding(a) => pending.push(*a),
             Recorded::Esg(s) => {

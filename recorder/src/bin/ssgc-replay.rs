@@ -243,13 +243,14 @@ fn scan(recording: &Recording, services: &[Kind]) -> Result<Scan, RunError> {
         first_t_ns: None,
         truncated: None,
     };
-    for entry in recording.entries() {
-        match entry {
-            Ok(e) => {
-                s.messages += 1;
-                if let Some(c) = s.counts.iter_mut().find(|(k, _)| *k == e.sample.kind()) {
+    // The structure and the topics, without decoding: the replay decodes as it goes.
+    for header in recording.headers() {
+        match header {
+            Ok((kind, t_ns)) => {
+                if let Some(c) = s.counts.iter_mut().find(|(k, _)| *k == kind) {
+                    s.messages += 1;
                     c.1 += 1;
-                    s.first_t_ns.get_or_insert(e.sample.t_ns());
+                    s.first_t_ns.get_or_insert(t_ns);
                 }
             }
             Err(e @ RecordingError::Truncated { messages, .. }) if messages > 0 => {
@@ -308,63 +309,132 @@ fn run(cli: &Cli) -> Result<(), RunError> {
     let first_t_ns = scan.first_t_ns.unwrap_or(0);
     let started = Instant::now();
     let mut last_t_ns = first_t_ns;
-    for entry in recording.entries().take(scan.messages as usize) {
-        if stopping() {
-            break;
-        }
-        // Checked by the scan: only the complete messages are taken.
-        let Ok(entry) = entry else { break };
-        let t_ns = entry.sample.t_ns();
-        let selected = match entry.sample {
-            Recorded::Esg(_) => esg.is_some(),
-            Recorded::Aiding(_) => aiding.is_some(),
-            Recorded::Truth(_) => truth.is_some(),
-            _ => false,
-        };
-        if !selected {
-            continue;
-        }
-        if let Some(p) = &pacer {
-            p.sleep_until(
-                p.deadline_at_offset_ns(t_ns.saturating_sub(first_t_ns)),
-                &STOP,
-            );
-            if stopping() {
-                break;
+    // Decoding on a thread of its own, a few batches ahead: the publishing loop only sends.
+    let (tx, rx) = std::sync::mpsc::sync_channel::<Result<Vec<Recorded>, RecordingError>>(4);
+    let decoding = std::thread::scope(|scope| -> Result<(), RunError> {
+        let services = &cli.services;
+        let recording = &recording;
+        let messages = scan.messages as usize;
+        scope.spawn(move || {
+            let mut batch = Vec::with_capacity(DECODE_BATCH);
+            for entry in recording.entries_of(services).take(messages) {
+                match entry {
+                    Ok(e) => batch.push(e.sample),
+                    // The scan found where a torn file ends: no error before that.
+                    Err(e) => {
+                        let _ = tx.send(Err(e));
+                        return;
+                    }
+                }
+                if batch.len() == DECODE_BATCH {
+                    let full = std::mem::replace(&mut batch, Vec::with_capacity(DECODE_BATCH));
+                    if tx.send(Ok(full)).is_err() || stopping() {
+                        return;
+                    }
+                }
+            }
+            let _ = tx.send(Ok(batch));
+        });
+        for batch in rx.iter() {
+            for sample in batch.map_err(RunError::File)? {
+                if stopping() {
+                    return Ok(());
+                }
+                publish_one(
+                    cli,
+                    &sample,
+                    &pacer,
+                    first_t_ns,
+                    &mut last_t_ns,
+                    (&mut esg, &mut aiding, &mut truth),
+                )?;
             }
         }
-        let sent = match entry.sample {
-            Recorded::Esg(mut s) => esg.as_mut().map(|o| {
-                s.publish_mono_ns = monotonic_ns();
-                o.publish(s)
-            }),
-            Recorded::Aiding(mut s) => aiding.as_mut().map(|o| {
-                s.publish_mono_ns = monotonic_ns();
-                o.publish(s)
-            }),
-            Recorded::Truth(mut s) => truth.as_mut().map(|o| {
-                s.publish_mono_ns = monotonic_ns();
-                o.publish(s)
-            }),
-            _ => None,
-        };
-        match sent {
-            Some(Err(_)) if stopping() => break,
-            Some(Err(e)) => return Err(e),
-            _ => {}
+        Ok(())
+    });
+    decoding?;
+    report(started, first_t_ns, last_t_ns, &esg, &aiding, &truth);
+    Ok(())
+}
+
+/// The outlets of one replay.
+type Outlets<'a> = (
+    &'a mut Option<Outlet<EsgSample>>,
+    &'a mut Option<Outlet<AidingSample>>,
+    &'a mut Option<Outlet<TruthSample>>,
+);
+
+/// Publishes `sample` if its topic is replayed, at its time when paced.
+fn publish_one(
+    cli: &Cli,
+    sample: &Recorded,
+    pacer: &Option<Pacer>,
+    first_t_ns: u64,
+    last_t_ns: &mut u64,
+    (esg, aiding, truth): Outlets<'_>,
+) -> Result<(), RunError> {
+    let t_ns = sample.t_ns();
+    let selected = match *sample {
+        Recorded::Esg(_) => esg.is_some(),
+        Recorded::Aiding(_) => aiding.is_some(),
+        Recorded::Truth(_) => truth.is_some(),
+        _ => false,
+    };
+    if !selected {
+        return Ok(());
+    }
+    if let Some(p) = pacer {
+        p.sleep_until(
+            p.deadline_at_offset_ns(t_ns.saturating_sub(first_t_ns)),
+            &STOP,
+        );
+        if stopping() {
+            return Ok(());
         }
-        last_t_ns = t_ns;
-        if cli.speed == Speed::Max {
-            if let Some(o) = &esg {
-                if matches!(entry.sample, Recorded::Esg(_))
-                    && o.sent % CONSUMER_CHECK == 0
-                    && o.subscribers() == 0
-                {
-                    return Err(RunError::ConsumerLeft(qos::ESG_SERVICE, o.sent));
-                }
+    }
+    let sent = match *sample {
+        Recorded::Esg(mut s) => esg.as_mut().map(|o| {
+            s.publish_mono_ns = monotonic_ns();
+            o.publish(s)
+        }),
+        Recorded::Aiding(mut s) => aiding.as_mut().map(|o| {
+            s.publish_mono_ns = monotonic_ns();
+            o.publish(s)
+        }),
+        Recorded::Truth(mut s) => truth.as_mut().map(|o| {
+            s.publish_mono_ns = monotonic_ns();
+            o.publish(s)
+        }),
+        _ => None,
+    };
+    match sent {
+        Some(Err(_)) if stopping() => return Ok(()),
+        Some(Err(e)) => return Err(e),
+        _ => {}
+    }
+    *last_t_ns = t_ns;
+    if cli.speed == Speed::Max {
+        if let Some(o) = esg.as_ref() {
+            if matches!(*sample, Recorded::Esg(_))
+                && o.sent % CONSUMER_CHECK == 0
+                && o.subscribers() == 0
+            {
+                return Err(RunError::ConsumerLeft(qos::ESG_SERVICE, o.sent));
             }
         }
     }
+    Ok(())
+}
+
+/// The last line: what was replayed, how fast.
+fn report(
+    started: Instant,
+    first_t_ns: u64,
+    last_t_ns: u64,
+    esg: &Option<Outlet<EsgSample>>,
+    aiding: &Option<Outlet<AidingSample>>,
+    truth: &Option<Outlet<TruthSample>>,
+) {
     let wall = started.elapsed().as_secs_f64();
     let simulated = last_t_ns.saturating_sub(first_t_ns) as f64 * 1e-9;
     let mut parts = Vec::new();
@@ -387,5 +457,7 @@ fn run(cli: &Cli) -> Result<(), RunError> {
         parts.join(", "),
         if wall > 0.0 { simulated / wall } else { 0.0 }
     );
-    Ok(())
 }
+
+/// Samples per batch handed from the decoding thread to the publishing loop.
+const DECODE_BATCH: usize = 256;
