@@ -3,7 +3,7 @@
 //!
 //! ```text
 //! ssgc up [--scenario FILE.toml] [--speed N]
-//! ssgc experiment --scenario FILE.toml --out DIR [--speed max]
+//! ssgc experiment --scenario FILE.toml --out DIR [--speed max] [--aiding-via bus|nmea]
 //! ssgc analyze --scenario FILE.toml --out DIR  (summary.json and figures again)
 //! ssgc montecarlo --scenario FILE.toml --runs N --out DIR [--threads T]
 //! ```
@@ -50,6 +50,10 @@ pub enum Command {
         /// Overrides the scenario's seed.
         #[arg(long)]
         seed: Option<u64>,
+        /// The aiding's path: the simulator on ssgc/aiding, or NMEA over UDP through
+        /// ssgc-nmea in (needs a finite --speed).
+        #[arg(long, value_enum, default_value_t = crate::nmea_aiding::AidingVia::Bus)]
+        aiding_via: crate::nmea_aiding::AidingVia,
     },
     /// N in-process runs (seeds first-seed …): error statistics, NEES and ±3σ containment.
     Montecarlo {

@@ -8,6 +8,7 @@
 //! | `estimate.csv`, `service.log` | `ssgc-service --config --calibration --estimate-csv` |
 //! | `truth.csv`, `sim.log` | `ssgc-sim --scenario --speed max --truth-csv --seed` |
 //! | `summary.json` | [`crate::analysis`] |
+//! | `aiding.json`, `nmea-in.log` (`--aiding-via nmea`) | [`crate::nmea_aiding`] |
 //! | `fig3a.png` … `fig3e.png` | [`crate::plots`] |
 //!
 //! Sequence: service first; the simulator once the service listens on `ssgc/esg`; a progress
@@ -34,6 +35,7 @@ use crate::control;
 use crate::exit;
 use crate::inprocess::InProcessError;
 use crate::launch::{self, LaunchError};
+use crate::nmea_aiding::{self, AidingVia, NmeaAidingError};
 use crate::plots::{self, PlotError};
 use crate::service_inputs::{write_service_inputs, ServiceInputsError};
 use crate::signals::{self, SignalError};
@@ -96,6 +98,9 @@ pub enum ExperimentError {
     /// The calibration written for the run could not be read back.
     #[error(transparent)]
     Calibration(#[from] CalibrationError),
+    /// The NMEA aiding chain failed.
+    #[error(transparent)]
+    NmeaAiding(#[from] NmeaAidingError),
 }
 
 impl crate::exit::Failure for ExperimentError {}
@@ -107,7 +112,9 @@ pub fn run(
     speed: &str,
     in_process: bool,
     seed: Option<u64>,
+    aiding_via: AidingVia,
 ) -> Result<u8, ExperimentError> {
+    nmea_aiding::check(aiding_via, speed, in_process)?;
     signals::install()?;
     let mut scenario = Scenario::load(scenario_path)?;
     if let Some(seed) = seed {
@@ -156,20 +163,30 @@ pub fn run(
         "--seed".into(),
         scenario.seed.to_string().into(),
     ];
-    let (mut service, mut sim) = launch::start_pair(
+    let (mut service, mut sim, mut bridge) = nmea_aiding::start(
         &node,
+        aiding_via,
         &service_args,
         &out.join("service.log"),
-        &sim_args,
+        sim_args,
         &out.join("sim.log"),
+        out,
     )?;
     let started = Instant::now();
 
-    let processed = follow_the_run(&node, &scenario, &mut sim, &mut service);
+    let processed = follow_the_run(
+        &node,
+        &scenario,
+        &mut sim,
+        &mut service,
+        bridge.as_mut().map(|b| b.child()),
+    );
     let processed = match processed {
         Ok(n) => n,
         Err(e) => {
-            stop_all(&mut [&mut sim, &mut service], launch::STOP_GRACE);
+            let mut children = vec![&mut sim, &mut service];
+            children.extend(bridge.as_mut().map(|b| b.child()));
+            stop_all(&mut children, launch::STOP_GRACE);
             return Err(e);
         }
     };
@@ -180,6 +197,7 @@ pub fn run(
             scenario.working_steps()
         );
     }
+    nmea_aiding::finish(&node, bridge, out)?;
     save_calibration(&node);
     stop_service(&mut service)?;
 
@@ -238,6 +256,7 @@ fn follow_the_run(
     scenario: &Scenario,
     sim: &mut Child,
     service: &mut Child,
+    mut bridge: Option<&mut Child>,
 ) -> Result<u64, ExperimentError> {
     let mut attitude = LazyFeed::<AttitudeSolution>::default();
     let mut status = LazyFeed::<StatusSample>::default();
@@ -255,6 +274,7 @@ fn follow_the_run(
     loop {
         launch::check_signal()?;
         launch::check_running(service)?;
+        nmea_aiding::check_running(bridge.as_deref_mut())?;
         if let Some(s) = attitude.drain(node)? {
             bar.set_position(s.t_ns.saturating_sub(epoch_ns) / 1_000_000_000);
         }

@@ -12,6 +12,7 @@
 //! | [`children`], [`launch`] | child processes: find, start, stop; service before simulator |
 //! | [`service_inputs`] | scenario → calibration file and service config |
 //! | [`up`], [`experiment`] | the two run commands |
+//! | [`nmea_aiding`] | `ssgc experiment --aiding-via nmea`: the aiding through `ssgc-nmea in` |
 //! | [`columns`], [`analysis`], [`plots`] | CSV columns, the evaluation, the figures |
 //! | [`inprocess`], [`montecarlo`] | simulator + core in one process; N seeded runs, NEES and containment |
 
@@ -25,6 +26,7 @@ pub mod experiment;
 pub mod inprocess;
 pub mod launch;
 pub mod montecarlo;
+pub mod nmea_aiding;
 pub mod plots;
 pub mod service_inputs;
 pub mod up;

@@ -37,7 +37,10 @@ fn main() -> ExitCode {
             speed,
             in_process,
             seed,
-        } => finish(experiment::run(&scenario, &out, &speed, in_process, seed)),
+            aiding_via,
+        } => finish(experiment::run(
+            &scenario, &out, &speed, in_process, seed, aiding_via,
+        )),
         Command::Montecarlo {
             scenario,
             runs,

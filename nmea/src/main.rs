@@ -497,7 +497,8 @@ fn run_in(args: InArgs) -> Result<(), Failure> {
     if let Some(s) = assembler.flush() {
         publish(s)?;
     }
-    tracing::info!("in: {}", assembler.counters().summary());
+    // On stdout whatever the log filter: the run's account of every line.
+    println!("in: {}", assembler.counters().summary());
     Ok(())
 }
 
