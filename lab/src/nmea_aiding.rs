@@ -163,7 +163,13 @@ fn free_udp_port() -> std::io::Result<SocketAddr> {
 }
 
 fn start_bridge(addr: SocketAddr, log: &Path) -> Result<Bridge, NmeaAidingError> {
-    let args: Vec<OsString> = vec!["in".into(), "--from".into(), format!("udp:{addr}").into()];
+    // The simulator sends one epoch per datagram: published as soon as it is in.
+    let args: Vec<OsString> = vec![
+        "in".into(),
+        "--from".into(),
+        format!("udp:{addr}").into(),
+        "--epoch-per-datagram".into(),
+    ];
     let path = locate(BRIDGE).map_err(LaunchError::from)?;
     let mut child = Child::spawn(BRIDGE, &path, &args, Some(log)).map_err(LaunchError::from)?;
     let start = Instant::now();

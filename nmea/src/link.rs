@@ -181,6 +181,8 @@ pub enum Input {
     Overlong,
     /// A finite source (file, stdin) ended.
     End,
+    /// A datagram ended (`--epoch-per-datagram`): its epoch is complete.
+    DatagramEnd,
 }
 
 /// Reads lines from `r` into `tx` until EOF or an error; false if the receiver is gone.

@@ -93,6 +93,11 @@ enum Command {
         /// Seconds between status lines.
         #[arg(long, default_value_t = 5.0)]
         status_every_s: f64,
+        /// `udp:` sources send one whole epoch per datagram (as `ssgc-sim --aiding-to`): publish
+        /// it at the datagram's end instead of at the next epoch's first sentence or 200 ms
+        /// of silence.
+        #[arg(long)]
+        epoch_per_datagram: bool,
     },
 }
 
@@ -142,6 +147,7 @@ fn main() -> ExitCode {
             max_age_s,
             speed,
             status_every_s,
+            epoch_per_datagram,
         } => run_in(InArgs {
             from,
             position_sigma_m,
@@ -150,6 +156,7 @@ fn main() -> ExitCode {
             max_age_s,
             speed,
             status_every_s,
+            epoch_per_datagram,
         }),
     };
     match result {
@@ -374,6 +381,7 @@ struct InArgs {
     max_age_s: Option<f64>,
     speed: String,
     status_every_s: f64,
+    epoch_per_datagram: bool,
 }
 
 fn run_in(args: InArgs) -> Result<(), Failure> {
@@ -433,7 +441,7 @@ fn run_in(args: InArgs) -> Result<(), Failure> {
         if matches!(e, Endpoint::Std | Endpoint::File(_)) {
             finite += 1;
         }
-        start_source(e, tx.clone(), paced).map_err(Failure::Runtime)?;
+        start_source(e, tx.clone(), paced, args.epoch_per_datagram).map_err(Failure::Runtime)?;
     }
     drop(tx);
 
@@ -473,6 +481,7 @@ fn run_in(args: InArgs) -> Result<(), Failure> {
                         ended += 1;
                         None
                     }
+                    Input::DatagramEnd => assembler.flush(),
                 };
                 if let Some(s) = out {
                     publish(s)?;
@@ -503,7 +512,12 @@ fn run_in(args: InArgs) -> Result<(), Failure> {
 }
 
 /// Starts the reader thread of one source.
-fn start_source(e: Endpoint, tx: mpsc::Sender<Input>, paced: bool) -> Result<(), String> {
+fn start_source(
+    e: Endpoint,
+    tx: mpsc::Sender<Input>,
+    paced: bool,
+    epoch_per_datagram: bool,
+) -> Result<(), String> {
     match e {
         Endpoint::Std => {
             std::thread::spawn(move || {
@@ -527,7 +541,9 @@ fn start_source(e: Endpoint, tx: mpsc::Sender<Input>, paced: bool) -> Result<(),
             std::thread::spawn(move || {
                 let mut buf = [0u8; 65_536];
                 while let Ok(n) = socket.recv(&mut buf) {
-                    if !link::datagram_lines(&buf[..n], &tx) {
+                    if !link::datagram_lines(&buf[..n], &tx)
+                        || (epoch_per_datagram && tx.send(Input::DatagramEnd).is_err())
+                    {
                         return;
                     }
                 }
