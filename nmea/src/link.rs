@@ -244,6 +244,43 @@ pub fn datagram_lines(datagram: &[u8], tx: &Sender<Input>) -> bool {
     true
 }
 
+/// Receive buffer asked for on a `udp:` source: a few seconds of a fast sender's datagrams, kept
+/// while the reader is descheduled instead of dropped by the kernel.
+pub const UDP_RECEIVE_BUFFER_BYTES: usize = 4 << 20;
+
+/// Asks for a receive buffer of `bytes` on `socket` (Linux caps it at `net.core.rmem_max`);
+/// returns the size the kernel reports, None if it refused.
+pub fn enlarge_receive_buffer(socket: &UdpSocket, bytes: usize) -> Option<usize> {
+    use std::os::fd::AsRawFd as _;
+    let fd = socket.as_raw_fd();
+    let asked = libc::c_int::try_from(bytes).unwrap_or(libc::c_int::MAX);
+    let size = std::mem::size_of::<libc::c_int>() as libc::socklen_t;
+    // SAFETY: `fd` is an open socket for the duration of the call; the option value is a
+    // c_int of the length passed.
+    let set = unsafe {
+        libc::setsockopt(
+            fd,
+            libc::SOL_SOCKET,
+            libc::SO_RCVBUF,
+            (&asked as *const libc::c_int).cast(),
+            size,
+        )
+    };
+    let mut granted: libc::c_int = 0;
+    let mut len = size;
+    // SAFETY: as above; `granted` and `len` are valid for writes of their sizes.
+    let got = unsafe {
+        libc::getsockopt(
+            fd,
+            libc::SOL_SOCKET,
+            libc::SO_RCVBUF,
+            (&mut granted as *mut libc::c_int).cast(),
+            &mut len,
+        )
+    };
+    (set == 0 && got == 0).then_some(granted as usize)
+}
+
 /// Connects to `addr` again and again (back-off 0.5 s doubling to 8 s), running `session` on
 /// each connection; returns when `session` says the receiver is gone.
 pub fn reconnecting(addr: SocketAddr, mut session: impl FnMut(TcpStream) -> bool) {
@@ -293,6 +330,14 @@ mod tests {
         assert!(Endpoint::parse("serial:/dev/ttyUSB0:fast").is_err());
         assert!(Endpoint::parse("smtp:x").is_err());
         assert!(Endpoint::parse("udp:nohost").is_err());
+    }
+
+    #[test]
+    fn a_udp_receive_buffer_can_be_enlarged() {
+        let socket = UdpSocket::bind("127.0.0.1:0").unwrap();
+        let before = enlarge_receive_buffer(&socket, 0).unwrap();
+        let after = enlarge_receive_buffer(&socket, 1 << 20).unwrap();
+        assert!(after > before, "{before} -> {after}");
     }
 
     #[test]

@@ -538,6 +538,10 @@ fn start_source(
         }
         Endpoint::Udp(addr) => {
             let socket = std::net::UdpSocket::bind(addr).map_err(|e| format!("udp:{addr}: {e}"))?;
+            match link::enlarge_receive_buffer(&socket, link::UDP_RECEIVE_BUFFER_BYTES) {
+                Some(bytes) => tracing::debug!("udp:{addr}: receive buffer {bytes} bytes"),
+                None => tracing::warn!("udp:{addr}: the receive buffer could not be enlarged"),
+            }
             std::thread::spawn(move || {
                 let mut buf = [0u8; 65_536];
                 while let Ok(n) = socket.recv(&mut buf) {
