@@ -4,6 +4,7 @@
 //! ```text
 //! ssgc up [--scenario FILE.toml] [--speed N]
 //! ssgc experiment --scenario FILE.toml --out DIR [--speed max] [--in-process] [--record]
+//!     [--aiding-via bus|nmea]
 //! ssgc experiment --replay FILE.mcap --out DIR [--in-process] [--scenario FILE.toml]
 //! ssgc analyze --scenario FILE.toml --out DIR  (summary.json and figures again)
 //! ssgc analyze --recording FILE.mcap --out DIR
@@ -61,6 +62,15 @@ pub enum Command {
         /// instead of the simulator; truth.csv from the recorded truth.
         #[arg(long, value_name = "FILE.mcap", conflicts_with = "record")]
         replay: Option<PathBuf>,
+        /// The aiding's path: the simulator on ssgc/aiding, or NMEA over UDP through
+        /// ssgc-nmea in (needs a finite --speed).
+        #[arg(
+            long,
+            value_enum,
+            default_value_t = crate::nmea_aiding::AidingVia::Bus,
+            conflicts_with = "replay"
+        )]
+        aiding_via: crate::nmea_aiding::AidingVia,
     },
     /// N in-process runs (seeds first-seed …): error statistics, NEES and ±3σ containment.
     Montecarlo {

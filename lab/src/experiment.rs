@@ -8,6 +8,7 @@
 //! | `estimate.csv`, `service.log` | `ssgc-service --config --calibration --estimate-csv` |
 //! | `truth.csv`, `sim.log` | `ssgc-sim --scenario --speed max --truth-csv --seed` |
 //! | `summary.json` | [`crate::analysis`] |
+//! | `aiding.json`, `nmea-in.log` (`--aiding-via nmea`) | [`crate::nmea_aiding`] |
 //! | `fig3a.png` … `fig3e.png` | [`crate::plots`] |
 //!
 //! Sequence: service first; the simulator once the service listens on `ssgc/esg`; a progress
@@ -34,6 +35,7 @@ use crate::control;
 use crate::exit;
 use crate::inprocess::InProcessError;
 use crate::launch::{self, LaunchError};
+use crate::nmea_aiding::{self, AidingVia, NmeaAidingError};
 use crate::plots::{self, PlotError};
 use crate::recording::{self, RecordingRunError, RunIdentity, RUN_MCAP};
 use crate::service_inputs::{write_service_inputs, ServiceInputsError};
@@ -103,6 +105,9 @@ pub enum ExperimentError {
     /// Neither a scenario nor a recording to replay was given.
     #[error("give --scenario FILE.toml (or --replay FILE.mcap)")]
     NoScenario,
+    /// The NMEA aiding chain failed.
+    #[error(transparent)]
+    NmeaAiding(#[from] NmeaAidingError),
 }
 
 impl crate::exit::Failure for ExperimentError {}
@@ -118,6 +123,8 @@ pub struct Variant<'a> {
     pub record: bool,
     /// `--replay FILE.mcap`: the service on a recording instead of the simulator.
     pub replay: Option<&'a Path>,
+    /// `--aiding-via`: the aiding on the bus or through NMEA.
+    pub aiding_via: AidingVia,
 }
 
 /// Runs `ssgc experiment`; returns the exit code.
@@ -127,6 +134,7 @@ pub fn run(
     speed: &str,
     variant: Variant<'_>,
 ) -> Result<u8, ExperimentError> {
+    nmea_aiding::check(variant.aiding_via, speed, variant.in_process)?;
     signals::install()?;
     if let Some(file) = variant.replay {
         return replay(file, scenario_path, out, speed, variant.in_process);
@@ -204,15 +212,17 @@ pub fn run(
         )?),
         None => None,
     };
-    let pair = launch::start_pair(
+    let started = nmea_aiding::start(
         &node,
+        variant.aiding_via,
         &service_args,
         &out.join("service.log"),
-        &sim_args,
+        sim_args,
         &out.join("sim.log"),
+        out,
     );
-    let (mut service, mut sim) = match pair {
-        Ok(pair) => pair,
+    let (mut service, mut sim, mut bridge) = match started {
+        Ok(children) => children,
         Err(e) => {
             stop_all(recorder.as_mut().as_mut_slice(), launch::STOP_GRACE);
             return Err(e.into());
@@ -221,12 +231,20 @@ pub fn run(
     let started = Instant::now();
 
     let progress = Progress::of(&scenario);
-    let processed = follow_the_run(&node, progress, &mut sim, &mut service);
+    let processed = follow_the_run(
+        &node,
+        progress,
+        &mut sim,
+        &mut service,
+        bridge.as_mut().map(|b| b.child()),
+    );
     let processed = match processed {
         Ok(n) => n,
         Err(e) => {
-            stop_all(&mut [&mut sim, &mut service], launch::STOP_GRACE);
-            stop_all(recorder.as_mut().as_mut_slice(), launch::STOP_GRACE);
+            let mut children = vec![&mut sim, &mut service];
+            children.extend(bridge.as_mut().map(|b| b.child()));
+            children.extend(recorder.as_mut());
+            stop_all(&mut children, launch::STOP_GRACE);
             return Err(e);
         }
     };
@@ -237,6 +255,7 @@ pub fn run(
             scenario.working_steps()
         );
     }
+    nmea_aiding::finish(&node, bridge, out)?;
     save_calibration(&node);
     let stopped = stop_service(&mut service);
     if let Some(recorder) = recorder.as_mut() {
@@ -337,7 +356,7 @@ fn replay_over_the_bus(
         duration_s: census.duration_s(),
         steps: census.esg,
     };
-    let processed = match follow_the_run(&node, progress, &mut replayer, &mut service) {
+    let processed = match follow_the_run(&node, progress, &mut replayer, &mut service, None) {
         Ok(n) => n,
         Err(e) => {
             stop_all(&mut [&mut replayer, &mut service], launch::STOP_GRACE);
@@ -552,6 +571,7 @@ fn follow_the_run(
     progress: Progress,
     sim: &mut Child,
     service: &mut Child,
+    mut bridge: Option<&mut Child>,
 ) -> Result<u64, ExperimentError> {
     let mut attitude = LazyFeed::<AttitudeSolution>::default();
     let mut status = LazyFeed::<StatusSample>::default();
@@ -568,6 +588,7 @@ fn follow_the_run(
     loop {
         launch::check_signal()?;
         launch::check_running(service)?;
+        nmea_aiding::check_running(bridge.as_deref_mut())?;
         if let Some(s) = attitude.drain(node)? {
             bar.set_position(s.t_ns.saturating_sub(epoch_ns) / 1_000_000_000);
         }

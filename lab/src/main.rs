@@ -39,12 +39,14 @@ fn main() -> ExitCode {
             seed,
             record,
             replay,
+            aiding_via,
         } => {
             let variant = experiment::Variant {
                 in_process,
                 seed,
                 record,
                 replay: replay.as_deref(),
+                aiding_via,
             };
             finish(experiment::run(scenario.as_deref(), &out, &speed, variant))
         }
