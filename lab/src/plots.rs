@@ -2,31 +2,57 @@
 //!
 //! | file | shows |
 //! |---|---|
-//! | `fig3a.png` | error of k0 with ±3σ over the run |
+//! | `fig3a.png` | error of k0 with ±3σ |
 //! | `fig3b.png` | error of k1N with ±3σ |
-//! | `fig3c.png` | errors of δ1, δ2, δ3 with ±3σ (three panels) |
-//! | `fig3d.png` | heading error, its 10-min mean and ±3σ over the whole correction segment |
-//! | `fig3e.png` | the same 40–90 h into the segment (only if it lasts beyond 40 h) |
+//! | `fig3c.png` | errors of δ1, δ2, δ3 with ±3σ (one row each) |
+//! | `fig3d.png` | heading error, its 10-min mean and ±3σ over the heading segment |
+//! | `fig3e.png` | the 10-min mean alone 40–90 h into the segment (only if it lasts beyond 40 h) |
+//!
+//! Every row has two panels side by side. Left, the **transient** on a log time axis from the
+//! first row after the start to the end (seconds, minutes and hours each get their share), the
+//! y range covering the curves and the ±3σ band up to twice their extent (the band is cut where
+//! it leaves the panel). Right, the **steady state** over the last
+//! [`STEADY_FRACTION`](crate::analysis::STEADY_FRACTION) of the time span (the window of the
+//! summary's RMS), the y range symmetric about 0 and set by the band and the errors in that
+//! window, so that an error outside 3σ is still drawn; its caption gives the RMS and the share
+//! inside ±3σ there. `fig3e` stays because the per-sample noise (±3′) hides the 10-min mean
+//! (≈ 0.05′) at the scale of `fig3d`; it is the paper's window, scaled to the mean.
 //!
 //! Text uses DejaVu Sans embedded in the binary (crate `dejavu`) through plotters' `ab_glyph`
 //! feature, so no system font, fontconfig or font-kit is needed at build or run time.
-//! Long series are reduced to a min/max envelope of [`MAX_POINTS`] buckets, which keeps every
-//! peak visible.
+//! Long series are reduced to a min/max envelope of [`MAX_POINTS`] buckets (equal in log time on
+//! the transient panel), which keeps every peak visible.
 
 use std::path::{Path, PathBuf};
 use std::sync::Once;
 
+use plotters::coord::types::RangedCoordf64;
+use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
 
-use crate::analysis::{trailing_mean, Joined, MEAN_WINDOW_S};
+use crate::analysis::{rms, trailing_mean, Joined, MEAN_WINDOW_S, STEADY_FRACTION};
 
 /// Buckets of the envelope of one series.
 pub const MAX_POINTS: usize = 2_000;
 /// Font family name the plots use (registered by [`register_font`]).
 pub(crate) const FONT: &str = "sans-serif";
-const WIDTH: u32 = 1200;
-const PANEL_HEIGHT: u32 = 360;
+/// Width of a figure; each of its two panels takes half.
+pub(crate) const WIDTH: u32 = 1600;
+const PANEL_HEIGHT: u32 = 380;
+/// How far the transient's y range follows the ±3σ band: this many times the curves' extent.
+pub const TRANSIENT_BAND_REACH: f64 = 2.0;
+/// Candidate ticks of a log time axis, h: 1 s, 10 s, 1 min, 10 min, 1 h, 10 h, 100 h, 1000 h.
+const LOG_TICKS_H: [f64; 8] = [
+    1.0 / 3600.0,
+    10.0 / 3600.0,
+    1.0 / 60.0,
+    1.0 / 6.0,
+    1.0,
+    10.0,
+    100.0,
+    1000.0,
+];
 
 /// Why a figure could not be drawn.
 #[derive(Debug, thiserror::Error)]
@@ -41,19 +67,29 @@ pub struct PlotError {
 impl crate::exit::Failure for PlotError {}
 
 /// Points of a curve.
-type Points = Vec<(f64, f64)>;
+pub type Points = Vec<(f64, f64)>;
 
-/// One panel: a curve and, optionally, its ±3σ band and a smoothed curve.
+/// One row of a figure: a curve and, optionally, its ±3σ band and a smoothed curve, over time
+/// in hours.
 pub struct Panel<'a> {
+    /// Quantity and unit, e.g. `δ1 error, arcmin`.
     pub y_label: String,
+    /// Unit for the captions.
+    pub unit: &'static str,
+    /// Legend of the curve, e.g. `error`.
+    pub label: &'static str,
     pub x: &'a [f64],
     pub y: &'a [f64],
     pub three_sigma: Option<Vec<f64>>,
     /// A second curve over the same `x` (label, values), e.g. the 10-min mean.
     pub smoothed: Option<(&'static str, Vec<f64>)>,
-    /// The y range covers the band too (else only the curves: a wide initial σ would flatten
-    /// them).
-    pub range_includes_band: bool,
+}
+
+/// The x and y ranges of one chart.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Ranges {
+    pub x: (f64, f64),
+    pub y: (f64, f64),
 }
 
 /// Registers the embedded font once.
@@ -67,137 +103,460 @@ pub(crate) fn register_font() {
     });
 }
 
-/// `(x, y)` reduced to the min and max of `max_points` equal buckets (finite values only).
-pub fn envelope(x: &[f64], y: &[f64], max_points: usize) -> Vec<(f64, f64)> {
-    let points: Vec<(f64, f64)> = x
+/// The lowest and the highest point of `chunk`, in time order (one point if they coincide).
+fn extremes(chunk: &[(f64, f64)]) -> impl Iterator<Item = (f64, f64)> {
+    let lo = chunk
         .iter()
+        .copied()
+        .fold(chunk[0], |m, p| if p.1 < m.1 { p } else { m });
+    let hi = chunk
+        .iter()
+        .copied()
+        .fold(chunk[0], |m, p| if p.1 > m.1 { p } else { m });
+    let pair = if lo.0 <= hi.0 { [lo, hi] } else { [hi, lo] };
+    pair.into_iter().take(if lo == hi { 1 } else { 2 })
+}
+
+fn finite_points(x: &[f64], y: &[f64]) -> Points {
+    x.iter()
         .zip(y)
         .filter(|(a, b)| a.is_finite() && b.is_finite())
         .map(|(a, b)| (*a, *b))
-        .collect();
+        .collect()
+}
+
+/// `(x, y)` reduced to the min and max of `max_points` equal buckets (finite values only).
+pub fn envelope(x: &[f64], y: &[f64], max_points: usize) -> Points {
+    let points = finite_points(x, y);
     if points.len() <= 2 * max_points {
         return points;
     }
     let per_bucket = points.len().div_ceil(max_points);
+    points.chunks(per_bucket).flat_map(extremes).collect()
+}
+
+/// As [`envelope`] for a log time axis: buckets of equal width in ln x, rows with x ≤ 0 left
+/// out, so that the first seconds keep every row while the hours are reduced.
+pub fn envelope_log(x: &[f64], y: &[f64], max_points: usize) -> Points {
+    let points: Points = finite_points(x, y)
+        .into_iter()
+        .filter(|p| p.0 > 0.0)
+        .collect();
+    let (Some(first), Some(last)) = (points.first(), points.last()) else {
+        return points;
+    };
+    if points.len() <= 2 * max_points || last.0 <= first.0 {
+        return points;
+    }
+    let (l0, width) = (
+        first.0.ln(),
+        (last.0.ln() - first.0.ln()) / max_points as f64,
+    );
+    let bucket = |p: &(f64, f64)| (((p.0.ln() - l0) / width) as usize).min(max_points - 1);
     points
-        .chunks(per_bucket)
-        .flat_map(|chunk| {
-            let lo = chunk
-                .iter()
-                .copied()
-                .fold(chunk[0], |m, p| if p.1 < m.1 { p } else { m });
-            let hi = chunk
-                .iter()
-                .copied()
-                .fold(chunk[0], |m, p| if p.1 > m.1 { p } else { m });
-            if lo.0 <= hi.0 {
-                [lo, hi]
-            } else {
-                [hi, lo]
-            }
-        })
+        .chunk_by(|a, b| bucket(a) == bucket(b))
+        .flat_map(extremes)
         .collect()
 }
 
-fn bounds(series: &[&[(f64, f64)]]) -> Option<((f64, f64), (f64, f64))> {
-    let all = series.iter().flat_map(|s| s.iter());
-    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
-    for &(x, y) in all {
-        (x0, x1, y0, y1) = (x0.min(x), x1.max(x), y0.min(y), y1.max(y));
+/// `points` cut to the pieces inside y0 ≤ y ≤ y1, ends interpolated at the limits.
+pub fn clip(points: &[(f64, f64)], y0: f64, y1: f64) -> Vec<Points> {
+    let inside = |p: &(f64, f64)| (y0..=y1).contains(&p.1);
+    let mut pieces: Vec<Points> = Vec::new();
+    let mut current: Points = Vec::new();
+    if let Some(p) = points.first().filter(|p| inside(p)) {
+        current.push(*p);
     }
-    if x0 > x1 {
-        return None;
+    for w in points.windows(2) {
+        let (p, q) = (w[0], w[1]);
+        let dy = q.1 - p.1;
+        // Parameters of the segment p + s (q − p) where it is inside, s in [0, 1].
+        let (mut s0, mut s1) = (0.0_f64, 1.0_f64);
+        if dy == 0.0 {
+            if !inside(&p) {
+                (s0, s1) = (1.0, 0.0);
+            }
+        } else {
+            let (a, b) = ((y0 - p.1) / dy, (y1 - p.1) / dy);
+            let (a, b) = if a <= b { (a, b) } else { (b, a) };
+            (s0, s1) = (s0.max(a), s1.min(b));
+        }
+        if s0 > s1 {
+            if !current.is_empty() {
+                pieces.push(std::mem::take(&mut current));
+            }
+            continue;
+        }
+        let at = |s: f64| (p.0 + s * (q.0 - p.0), p.1 + s * dy);
+        if current.is_empty() {
+            current.push(if s0 == 0.0 { p } else { at(s0) });
+        }
+        current.push(if s1 == 1.0 { q } else { at(s1) });
+        if s1 < 1.0 {
+            pieces.push(std::mem::take(&mut current));
+        }
     }
-    let pad = ((y1 - y0) * 0.05).max(1e-12);
-    Some(((x0, x1.max(x0 + 1e-9)), (y0 - pad, y1 + pad)))
+    if !current.is_empty() {
+        pieces.push(current);
+    }
+    pieces
 }
 
-/// Draws `panels` stacked vertically into `path`.
+/// Smallest and largest finite value of `series` at `rows`.
+fn span(series: &[&[f64]], rows: impl Iterator<Item = usize> + Clone) -> Option<(f64, f64)> {
+    let (lo, hi) = series
+        .iter()
+        .flat_map(|s| rows.clone().filter_map(|i| s.get(i).copied()))
+        .filter(|v| v.is_finite())
+        .fold((f64::MAX, f64::MIN), |(lo, hi), v| (lo.min(v), hi.max(v)));
+    (lo <= hi).then_some((lo, hi))
+}
+
+/// The transient panel's ranges: x from the first positive time to the last (a log axis); y
+/// covering `curves` there, and the ±3σ band up to [`TRANSIENT_BAND_REACH`] × their largest
+/// |value|, padded by 5 %.
+pub fn transient_ranges(
+    x: &[f64],
+    curves: &[&[f64]],
+    three_sigma: Option<&[f64]>,
+) -> Option<Ranges> {
+    let rows: Vec<usize> = (0..x.len())
+        .filter(|&i| x[i] > 0.0 && x[i].is_finite())
+        .collect();
+    let (&first, &last) = (rows.first()?, rows.last()?);
+    let (mut lo, mut hi) = span(curves, rows.iter().copied())?;
+    if let Some((_, band)) = three_sigma.and_then(|s| span(&[s], rows.iter().copied())) {
+        let band = band.min(TRANSIENT_BAND_REACH * lo.abs().max(hi.abs()));
+        (lo, hi) = (lo.min(-band), hi.max(band));
+    }
+    let pad = ((hi - lo) * 0.05)
+        .max(hi.abs().max(lo.abs()) * 1e-3)
+        .max(1e-12);
+    Some(Ranges {
+        x: (x[first], x[last].max(x[first] * (1.0 + 1e-9))),
+        y: (lo - pad, hi + pad),
+    })
+}
+
+/// First row of the steady-state window: the last [`STEADY_FRACTION`] of the span of `x`.
+pub fn steady_start(x: &[f64]) -> usize {
+    match (x.first(), x.last()) {
+        (Some(&a), Some(&b)) => x.partition_point(|&t| t < a + (1.0 - STEADY_FRACTION) * (b - a)),
+        _ => 0,
+    }
+}
+
+/// The ranges of a window from row `from` to the end: x over it, y symmetric about 0 and
+/// covering both the ±3σ band and every |value| of `curves` in it (5 % margin).
+pub fn window_ranges(
+    x: &[f64],
+    from: usize,
+    curves: &[&[f64]],
+    three_sigma: Option<&[f64]>,
+) -> Option<Ranges> {
+    let (&x0, &x1) = (x.get(from)?, x.last()?);
+    let mut all: Vec<&[f64]> = curves.to_vec();
+    all.extend(three_sigma);
+    let (lo, hi) = span(&all, from..x.len())?;
+    let reach = (lo.abs().max(hi.abs()) * 1.05).max(1e-12);
+    Some(Ranges {
+        x: (x0, x1.max(x0 + 1e-9)),
+        y: (-reach, reach),
+    })
+}
+
+/// The steady-state panel's ranges: [`window_ranges`] from [`steady_start`].
+pub fn steady_ranges(x: &[f64], curves: &[&[f64]], three_sigma: Option<&[f64]>) -> Option<Ranges> {
+    window_ranges(x, steady_start(x), curves, three_sigma)
+}
+
+/// A tick label of a linear axis spanning `range`: as many decimals as a tenth of the range
+/// needs, and no "-0".
+pub fn tick_label(v: &f64, range: f64) -> String {
+    let decimals = (-(range.abs() / 10.0).log10()).ceil().clamp(0.0, 9.0) as usize;
+    let text = format!("{v:.decimals$}");
+    if text
+        .trim_start_matches('-')
+        .chars()
+        .all(|c| c == '0' || c == '.')
+    {
+        "0".to_owned()
+    } else {
+        text
+    }
+}
+
+/// A tick label of a log time axis given in hours.
+fn log_time_label(h: &f64) -> String {
+    let s = h * 3600.0;
+    if s < 59.5 {
+        format!("{s:.0} s")
+    } else if s < 3599.0 {
+        format!("{:.0} min", s / 60.0)
+    } else {
+        format!("{h:.0} h")
+    }
+}
+
+fn legend_line(colour: ShapeStyle) -> impl Fn((i32, i32)) -> PathElement<(i32, i32)> {
+    move |(x, y)| PathElement::new([(x, y), (x + 20, y)], colour)
+}
+
+/// The curves of one chart in its data coordinates.
+struct Curves {
+    label: &'static str,
+    error: Points,
+    band: Option<(Points, Points)>,
+    smoothed: Option<(&'static str, Points)>,
+}
+
+impl Curves {
+    fn of(panel: &Panel, from: usize, reduce: fn(&[f64], &[f64], usize) -> Points) -> Curves {
+        let x = &panel.x[from..];
+        let band = panel.three_sigma.as_ref().map(|s| {
+            let minus: Vec<f64> = s[from..].iter().map(|v| -v).collect();
+            (
+                reduce(x, &s[from..], MAX_POINTS),
+                reduce(x, &minus, MAX_POINTS),
+            )
+        });
+        Curves {
+            label: panel.label,
+            error: reduce(x, &panel.y[from..], MAX_POINTS),
+            band,
+            smoothed: panel
+                .smoothed
+                .as_ref()
+                .map(|(label, y)| (*label, reduce(x, &y[from..], MAX_POINTS))),
+        }
+    }
+}
+
+/// Draws `curves` cut to `y` onto `chart` with the zero line, and the legend if asked (every
+/// curve in it, also one that is off the panel).
+fn draw_curves<'a, DB: DrawingBackend + 'a, X: Ranged<ValueType = f64>>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<X, RangedCoordf64>>,
+    curves: Curves,
+    x: (f64, f64),
+    y: (f64, f64),
+    legend: bool,
+) -> Result<(), String> {
+    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    chart
+        .draw_series(LineSeries::new([(x.0, 0.0), (x.1, 0.0)], BLACK.mix(0.6)))
+        .map_err(e)?;
+    // At least one (maybe empty) piece per curve, which carries its legend entry.
+    let pieces = |points: &Points| {
+        let mut p = clip(points, y.0, y.1);
+        if p.is_empty() {
+            p.push(Vec::new());
+        }
+        p
+    };
+    let blue: ShapeStyle = BLUE.into();
+    for (k, piece) in pieces(&curves.error).into_iter().enumerate() {
+        let drawn = chart.draw_series(LineSeries::new(piece, blue)).map_err(e)?;
+        if k == 0 {
+            drawn.label(curves.label).legend(legend_line(blue));
+        }
+    }
+    if let Some((up, down)) = &curves.band {
+        let grey: ShapeStyle = RGBColor(100, 100, 100).stroke_width(2);
+        for (k, piece) in pieces(up).into_iter().chain(pieces(down)).enumerate() {
+            let drawn = chart.draw_series(LineSeries::new(piece, grey)).map_err(e)?;
+            if k == 0 {
+                drawn.label("±3σ").legend(legend_line(grey));
+            }
+        }
+    }
+    if let Some((label, points)) = &curves.smoothed {
+        let red = RED.stroke_width(2);
+        for (k, piece) in pieces(points).into_iter().enumerate() {
+            let drawn = chart.draw_series(LineSeries::new(piece, red)).map_err(e)?;
+            if k == 0 {
+                drawn.label(*label).legend(legend_line(red));
+            }
+        }
+    }
+    if !legend {
+        return Ok(());
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .label_font((FONT, 15))
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(e)
+}
+
+/// RMS of the finite values of `y` from row `from`, and the share of them inside ±`three_sigma`.
+fn window_stats(panel: &Panel, from: usize) -> (f64, Option<f64>) {
+    let rows: Vec<usize> = (from..panel.y.len())
+        .filter(|&i| panel.y[i].is_finite())
+        .collect();
+    let values: Vec<f64> = rows.iter().map(|&i| panel.y[i]).collect();
+    let inside = panel.three_sigma.as_ref().map(|s| {
+        let n = rows.iter().filter(|&&i| panel.y[i].abs() <= s[i]).count();
+        n as f64 / rows.len().max(1) as f64
+    });
+    (rms(&values), inside)
+}
+
+/// The transient of `panel` on a log time axis into `area`.
+fn draw_transient<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    panel: &Panel,
+    x_label: &str,
+) -> Result<(), String> {
+    let mut curves: Vec<&[f64]> = vec![panel.y];
+    curves.extend(panel.smoothed.as_ref().map(|(_, y)| y.as_slice()));
+    let Some(r) = transient_ranges(panel.x, &curves, panel.three_sigma.as_deref()) else {
+        return Ok(());
+    };
+    let ticks: Vec<f64> = LOG_TICKS_H
+        .iter()
+        .copied()
+        .filter(|t| (r.x.0..=r.x.1).contains(t))
+        .collect();
+    let band_max = panel
+        .three_sigma
+        .as_ref()
+        .and_then(|s| span(&[s], 0..s.len()))
+        .map(|(_, hi)| hi);
+    let mut caption = "transient (log time)".to_owned();
+    if let Some(b) = band_max.filter(|b| *b > r.y.1) {
+        caption += &format!(", ±3σ (up to {} {}) cut", tick_label(&b, b), panel.unit);
+    }
+    let mut chart = ChartBuilder::on(area)
+        .caption(caption, (FONT, 17))
+        .margin(12)
+        .x_label_area_size(45)
+        .y_label_area_size(90)
+        .build_cartesian_2d(
+            (r.x.0..r.x.1).log_scale().with_key_points(ticks),
+            r.y.0..r.y.1,
+        )
+        .map_err(|e| e.to_string())?;
+    chart
+        .configure_mesh()
+        .x_desc(format!("{x_label} (log scale)"))
+        .y_desc(panel.y_label.as_str())
+        .x_label_formatter(&log_time_label)
+        .y_label_formatter(&|v| tick_label(v, r.y.1 - r.y.0))
+        .label_style((FONT, 15))
+        .light_line_style(RGBColor(238, 238, 238))
+        .draw()
+        .map_err(|e| e.to_string())?;
+    draw_curves(
+        &mut chart,
+        Curves::of(panel, 0, envelope_log),
+        r.x,
+        r.y,
+        true,
+    )
+}
+
+/// `panel` from row `from` on a linear time axis into `area`, scaled by [`window_ranges`].
+fn draw_window<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    panel: &Panel,
+    (from, caption): (usize, &str),
+    x_label: &str,
+    legend: bool,
+) -> Result<(), String> {
+    let mut curves: Vec<&[f64]> = vec![panel.y];
+    curves.extend(panel.smoothed.as_ref().map(|(_, y)| y.as_slice()));
+    let Some(r) = window_ranges(panel.x, from, &curves, panel.three_sigma.as_deref()) else {
+        return Ok(());
+    };
+    let (rms, inside) = window_stats(panel, from);
+    let mut caption = format!("{caption}: RMS {rms:.3} {}", panel.unit);
+    if let Some(share) = inside {
+        caption += &format!(", {:.1} % inside ±3σ", 100.0 * share);
+    }
+    let mut chart = ChartBuilder::on(area)
+        .caption(caption, (FONT, 17))
+        .margin(12)
+        .x_label_area_size(45)
+        .y_label_area_size(90)
+        .build_cartesian_2d(r.x.0..r.x.1, r.y.0..r.y.1)
+        .map_err(|e| e.to_string())?;
+    chart
+        .configure_mesh()
+        .x_desc(format!("{x_label}, h"))
+        .y_desc(panel.y_label.as_str())
+        .y_label_formatter(&|v| tick_label(v, r.y.1 - r.y.0))
+        .label_style((FONT, 15))
+        .light_line_style(RGBColor(238, 238, 238))
+        .draw()
+        .map_err(|e| e.to_string())?;
+    draw_curves(
+        &mut chart,
+        Curves::of(panel, from, envelope),
+        r.x,
+        r.y,
+        legend,
+    )
+}
+
+fn figure<'a>(
+    path: &'a Path,
+    title: &str,
+    rows: usize,
+) -> Result<DrawingArea<BitMapBackend<'a>, Shift>, PlotError> {
+    register_font();
+    let fail = |e: &dyn std::fmt::Display| PlotError {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    };
+    let height = PANEL_HEIGHT * rows as u32 + 50;
+    let root = BitMapBackend::new(path, (WIDTH, height)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| fail(&e))?;
+    root.titled(title, (FONT, 24).into_font())
+        .map_err(|e| fail(&e))
+}
+
+/// Draws `panels` one row each into `path`: the transient on the left, the steady state over
+/// the last [`STEADY_FRACTION`] on the right. `x_label` names the time axis (hours).
 pub fn draw_panels(
     path: &Path,
     title: &str,
     x_label: &str,
     panels: &[Panel],
 ) -> Result<(), PlotError> {
-    register_font();
-    let fail = |e: &dyn std::fmt::Display| PlotError {
+    let root = figure(path, title, panels.len())?;
+    let fail = |message: String| PlotError {
         path: path.to_path_buf(),
-        message: e.to_string(),
+        message,
     };
-    let height = PANEL_HEIGHT * panels.len() as u32 + 50;
-    let root = BitMapBackend::new(path, (WIDTH, height)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| fail(&e))?;
-    let root = root
-        .titled(title, (FONT, 24).into_font())
-        .map_err(|e| fail(&e))?;
-    for (area, panel) in root.split_evenly((panels.len(), 1)).iter().zip(panels) {
-        let curve = envelope(panel.x, panel.y, MAX_POINTS);
-        let band: Option<(Points, Points)> = panel.three_sigma.as_ref().map(|s| {
-            let minus: Vec<f64> = s.iter().map(|v| -v).collect();
-            (
-                envelope(panel.x, s, MAX_POINTS),
-                envelope(panel.x, &minus, MAX_POINTS),
-            )
-        });
-        let smoothed = panel
-            .smoothed
-            .as_ref()
-            .map(|(label, y)| (*label, envelope(panel.x, y, MAX_POINTS)));
-        let mut all: Vec<&[(f64, f64)]> = vec![&curve];
-        if let (Some((up, down)), true) = (&band, panel.range_includes_band) {
-            all.extend([up.as_slice(), down.as_slice()]);
-        }
-        let Some((xr, yr)) = bounds(&all) else {
-            continue;
-        };
-        let mut chart = ChartBuilder::on(area)
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(90)
-            .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
-            .map_err(|e| fail(&e))?;
-        chart
-            .configure_mesh()
-            .x_desc(x_label)
-            .y_desc(panel.y_label.as_str())
-            .label_style((FONT, 15))
-            .light_line_style(RGBColor(238, 238, 238))
-            .draw()
-            .map_err(|e| fail(&e))?;
-        if let Some((up, down)) = band {
-            let grey = RGBColor(150, 150, 150);
-            chart
-                .draw_series(LineSeries::new(up, &grey))
-                .map_err(|e| fail(&e))?
-                .label("±3σ")
-                .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], grey));
-            chart
-                .draw_series(LineSeries::new(down, &grey))
-                .map_err(|e| fail(&e))?;
-        }
-        chart
-            .draw_series(LineSeries::new(curve, &BLUE))
-            .map_err(|e| fail(&e))?
-            .label("error")
-            .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLUE));
-        if let Some((label, points)) = smoothed {
-            let style = RED.stroke_width(2);
-            chart
-                .draw_series(LineSeries::new(points, style))
-                .map_err(|e| fail(&e))?
-                .label(label)
-                .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], style));
-        }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font((FONT, 15))
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()
-            .map_err(|e| fail(&e))?;
+    let steady = format!("steady state, last {:.0} %", 100.0 * STEADY_FRACTION);
+    let areas = root.split_evenly((panels.len(), 2));
+    for (pair, panel) in areas.chunks(2).zip(panels) {
+        draw_transient(&pair[0], panel, x_label).map_err(fail)?;
+        // One legend per row, in the transient panel: the band fills the steady one's corners.
+        let window = (steady_start(panel.x), steady.as_str());
+        draw_window(&pair[1], panel, window, x_label, false).map_err(fail)?;
     }
-    root.present().map_err(|e| fail(&e))
+    root.present().map_err(|e| fail(e.to_string()))
+}
+
+/// Draws `panel` alone over its whole time span on a linear axis into `path`.
+pub fn draw_single(
+    path: &Path,
+    title: &str,
+    caption: &str,
+    x_label: &str,
+    panel: &Panel,
+) -> Result<(), PlotError> {
+    let root = figure(path, title, 1)?;
+    let fail = |message: String| PlotError {
+        path: path.to_path_buf(),
+        message,
+    };
+    draw_window(&root, panel, (0, caption), x_label, false).map_err(fail)?;
+    root.present().map_err(|e| fail(e.to_string()))
 }
 
 /// Writes fig3a … fig3e into `dir`; returns the files written.
@@ -207,11 +566,12 @@ pub fn draw_figures(joined: &Joined, dir: &Path) -> Result<Vec<PathBuf>, PlotErr
     let panel = |name: &str, label: &str| {
         series(name).map(|q| Panel {
             y_label: format!("{label} error, {}", q.unit),
+            unit: q.unit,
+            label: "error",
             x: &t_h,
             y: &q.error,
             three_sigma: Some(q.sigma.iter().map(|s| 3.0 * s).collect()),
             smoothed: None,
-            range_includes_band: true,
         })
     };
     let mut written = Vec::new();
@@ -224,7 +584,7 @@ pub fn draw_figures(joined: &Joined, dir: &Path) -> Result<Vec<PathBuf>, PlotErr
         written.push(path);
         Ok::<(), PlotError>(())
     };
-    let run = "time since start, h";
+    let run = "time since start";
     draw(
         "fig3a.png",
         "Fig. 3a: k0 estimate error",
@@ -260,31 +620,36 @@ pub fn draw_figures(joined: &Joined, dir: &Path) -> Result<Vec<PathBuf>, PlotErr
             .iter()
             .map(|&i| 3.0 * joined.heading_sigma_arcmin[i])
             .collect();
-        let x_label = format!("time since the start of {segment}, h");
+        let x_label = format!("time since the start of {segment}");
         let t_s: Vec<f64> = x.iter().map(|h| h * 3600.0).collect();
         let mean = trailing_mean(&t_s, &y, MEAN_WINDOW_S);
-        let heading_panel = |x, y, s3: &[f64], mean: &[f64]| Panel {
+        let heading = Panel {
             y_label: "heading error, arcmin".to_owned(),
-            x,
-            y,
-            three_sigma: Some(s3.to_vec()),
-            smoothed: Some(("10-min mean", mean.to_vec())),
-            range_includes_band: false,
+            unit: "arcmin",
+            label: "error",
+            x: &x,
+            y: &y,
+            three_sigma: Some(s3),
+            smoothed: Some(("10-min mean", mean.clone())),
         };
         let title = format!("Fig. 3d: heading error ({segment})");
-        draw(
-            "fig3d.png",
-            &title,
-            &x_label,
-            vec![heading_panel(&x, &y, &s3, &mean)],
-        )?;
+        draw("fig3d.png", &title, &x_label, vec![heading])?;
         if x.last().is_some_and(|&end| end > 40.0) {
             let from = x.partition_point(|&t| t < 40.0);
             let to = x.partition_point(|&t| t <= 90.0);
-            let title = format!("Fig. 3e: heading error 40–90 h ({segment})");
-            let (x, y, s3, mean) = (&x[from..to], &y[from..to], &s3[from..to], &mean[from..to]);
-            let panel = heading_panel(x, y, s3, mean);
-            draw("fig3e.png", &title, &x_label, vec![panel])?;
+            let title = format!("Fig. 3e: 10-min mean heading error 40–90 h ({segment})");
+            let panel = Panel {
+                y_label: "10-min mean heading error, arcmin".to_owned(),
+                unit: "arcmin",
+                label: "10-min mean",
+                x: &x[from..to],
+                y: &mean[from..to],
+                three_sigma: None,
+                smoothed: None,
+            };
+            let path = dir.join("fig3e.png");
+            draw_single(&path, &title, "10-min mean", &x_label, &panel)?;
+            written.push(path);
         }
     }
     Ok(written)
@@ -311,19 +676,123 @@ mod tests {
     }
 
     #[test]
+    fn the_log_envelope_keeps_the_first_rows_and_the_extremes() {
+        // 50 h at 1 Hz, in hours.
+        let x: Vec<f64> = (0..180_000).map(|k| f64::from(k) / 3600.0).collect();
+        let mut y: Vec<f64> = (0..180_000).map(|k| f64::from(k % 7)).collect();
+        y[150_000] = 40.0;
+        let e = envelope_log(&x, &y, 500);
+        assert!(e.len() <= 1_000, "{}", e.len());
+        // t = 0 is left out; the first minute keeps every row.
+        assert_eq!(e[0], (x[1], y[1]));
+        assert!((1..60).all(|k| e.contains(&(x[k], y[k]))));
+        assert!(e.contains(&(x[150_000], 40.0)));
+        assert!(e.windows(2).all(|w| w[0].0 < w[1].0));
+    }
+
+    #[test]
+    fn clipping_cuts_at_the_limits() {
+        let points = [(0.0, 0.0), (1.0, 2.0), (2.0, 0.0), (3.0, -4.0), (4.0, 0.5)];
+        let pieces = clip(&points, -1.0, 1.0);
+        assert_eq!(
+            pieces,
+            vec![
+                vec![(0.0, 0.0), (0.5, 1.0)],
+                vec![(1.5, 1.0), (2.0, 0.0), (2.25, -1.0)],
+                vec![(3.0 + 3.0 / 4.5, -1.0), (4.0, 0.5)],
+            ]
+        );
+        assert_eq!(
+            clip(&[(0.0, 5.0), (1.0, 5.0)], -1.0, 1.0),
+            Vec::<Points>::new()
+        );
+        assert_eq!(clip(&[(0.0, 0.5)], -1.0, 1.0), vec![vec![(0.0, 0.5)]]);
+    }
+
+    /// A 50 h run at 1 Hz (hours): error 10 e^(−t/0.2 h) plus a ±0.02 ripple, σ from 12 down to
+    /// 0.05.
+    fn decaying() -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        let x: Vec<f64> = (0..180_000).map(|k| f64::from(k) / 3600.0).collect();
+        let y = x
+            .iter()
+            .enumerate()
+            .map(|(k, t)| 10.0 * (-t / 0.2).exp() + 0.02 * (k as f64 * 1.7).sin())
+            .collect();
+        let s3 = x
+            .iter()
+            .map(|t| 3.0 * (12.0 * (-t / 0.1).exp() + 0.05))
+            .collect();
+        (x, y, s3)
+    }
+
+    #[test]
+    fn the_steady_range_is_set_by_the_final_band_not_the_initial_error() {
+        let (x, y, s3) = decaying();
+        let final_band = *s3.last().unwrap();
+        let r = steady_ranges(&x, &[&y], Some(&s3)).unwrap();
+        assert_eq!(r.x, (30.0, x[x.len() - 1]));
+        assert_eq!(steady_start(&x), 108_000);
+        assert_eq!(r.y.0, -r.y.1);
+        assert!(
+            r.y.1 >= final_band && r.y.1 <= 1.2 * final_band,
+            "{:?} for a final 3σ of {final_band}",
+            r.y
+        );
+        // An error outside the band in the window is still inside the range.
+        let mut spiked = y.clone();
+        spiked[170_000] = -4.0;
+        let r = steady_ranges(&x, &[&spiked], Some(&s3)).unwrap();
+        assert!(r.y.0 < -4.0 && r.y.1 <= 4.3, "{:?}", r.y);
+    }
+
+    #[test]
+    fn the_transient_range_covers_the_curve_from_the_first_second() {
+        let (x, y, s3) = decaying();
+        let r = transient_ranges(&x, &[&y], Some(&s3)).unwrap();
+        assert_eq!(r.x, (1.0 / 3600.0, x[x.len() - 1]));
+        // The curve (≈ 10 at 1 s) and the band up to twice its extent; not the 37.5 of 3σ.
+        assert!(r.y.1 > 2.0 * y[1] && r.y.1 < 2.2 * y[1], "{:?}", r.y);
+        assert!(r.y.0 < -2.0 * y[1], "{:?}", r.y);
+        let r = transient_ranges(&x, &[&y], None).unwrap();
+        assert!(r.y.0 < -0.02 && r.y.0 > -1.0 && r.y.1 > y[1], "{:?}", r.y);
+        assert_eq!(transient_ranges(&[0.0], &[&[1.0]], None), None);
+        assert_eq!(transient_ranges(&[1.0], &[&[f64::NAN]], None), None);
+    }
+
+    #[test]
+    fn tick_labels_have_the_decimals_of_the_range() {
+        assert_eq!(tick_label(&0.05, 0.4), "0.05");
+        assert_eq!(tick_label(&-0.1, 0.4), "-0.10");
+        assert_eq!(tick_label(&-1e-17, 0.4), "0");
+        assert_eq!(tick_label(&300.0, 720.0), "300");
+        assert_eq!(tick_label(&-3.0, 8.8), "-3.0");
+        assert_eq!(tick_label(&0.0, 0.0), "0");
+    }
+
+    #[test]
+    fn log_ticks_read_as_seconds_minutes_and_hours() {
+        let labels: Vec<String> = LOG_TICKS_H.iter().map(log_time_label).collect();
+        assert_eq!(
+            labels,
+            ["1 s", "10 s", "1 min", "10 min", "1 h", "10 h", "100 h", "1000 h"]
+        );
+    }
+
+    #[test]
     fn a_panel_is_drawn_with_text() {
         let path = std::env::temp_dir().join(format!("ssgc-plot-test-{}.png", std::process::id()));
         let x: Vec<f64> = (0..500).map(|k| f64::from(k) / 10.0).collect();
         let y: Vec<f64> = x.iter().map(|t| (-t / 10.0).exp() * t.sin()).collect();
         let panels = [Panel {
             y_label: "k0 error, deg/h".to_owned(),
+            unit: "deg/h",
+            label: "error",
             x: &x,
             y: &y,
             three_sigma: Some(x.iter().map(|t| 3.0 * (-t / 20.0).exp()).collect()),
             smoothed: Some(("mean", vec![0.0; x.len()])),
-            range_includes_band: false,
         }];
-        draw_panels(&path, "test", "time, h", &panels).unwrap();
+        draw_panels(&path, "test", "time", &panels).unwrap();
         let size = std::fs::metadata(&path).unwrap().len();
         assert!(size > 5_000, "{size} bytes");
         std::fs::remove_file(&path).unwrap();
