@@ -286,8 +286,18 @@ pub fn tick_label(v: &f64, range: f64) -> String {
     }
 }
 
+/// The ticks of [`LOG_TICKS_H`] within `x` (h; a relative 1e-9 beyond its ends counts, as the
+/// first row on a 1-min grid is 1/60 h up to rounding).
+pub(crate) fn log_ticks(x: (f64, f64)) -> Vec<f64> {
+    LOG_TICKS_H
+        .iter()
+        .copied()
+        .filter(|t| *t >= x.0 * (1.0 - 1e-9) && *t <= x.1 * (1.0 + 1e-9))
+        .collect()
+}
+
 /// A tick label of a log time axis given in hours.
-fn log_time_label(h: &f64) -> String {
+pub(crate) fn log_time_label(h: &f64) -> String {
     let s = h * 3600.0;
     if s < 59.5 {
         format!("{s:.0} s")
@@ -415,11 +425,7 @@ fn draw_transient<DB: DrawingBackend>(
     let Some(r) = transient_ranges(panel.x, &curves, panel.three_sigma.as_deref()) else {
         return Ok(());
     };
-    let ticks: Vec<f64> = LOG_TICKS_H
-        .iter()
-        .copied()
-        .filter(|t| (r.x.0..=r.x.1).contains(t))
-        .collect();
+    let ticks = log_ticks(r.x);
     let band_max = panel
         .three_sigma
         .as_ref()
@@ -775,6 +781,10 @@ mod tests {
         assert_eq!(
             labels,
             ["1 s", "10 s", "1 min", "10 min", "1 h", "10 h", "100 h", "1000 h"]
+        );
+        assert_eq!(
+            log_ticks((60.0 / 3600.0, 6.0)),
+            [1.0 / 60.0, 1.0 / 6.0, 1.0]
         );
     }
 

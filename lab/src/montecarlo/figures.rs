@@ -2,7 +2,9 @@
 //! [`crate::plots`]):
 //!
 //! - `heading_runs.png`: the heading error of every run on the epoch grid with the ±3σ envelope
-//!   of the mean filter σ; the whole run, and from the start of the evaluation on.
+//!   of the mean filter σ, laid out as the experiment's figures: the transient on a log time
+//!   axis, and the steady state over the last 40 % scaled to the envelope and every run in it
+//!   (a run that has not converged sets the scale: it is never clipped).
 //! - `nees.png`: the average NEES of the heading, the full state and the informed subspace,
 //!   each divided by its dof, against the 95 % band, on a log scale.
 
@@ -10,8 +12,14 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
+use plotters::coord::types::RangedCoordf64;
+
 use super::ensemble::{Band, Ensemble, EpochRow};
-use crate::plots::{register_font, PlotError, FONT};
+use crate::analysis::STEADY_FRACTION;
+use crate::plots::{
+    clip, log_ticks, log_time_label, register_font, steady_start, tick_label, transient_ranges,
+    window_ranges, PlotError, Ranges, FONT, WIDTH as PAIR_WIDTH,
+};
 
 const WIDTH: u32 = 1200;
 const PANEL_HEIGHT: u32 = 380;
@@ -23,14 +31,83 @@ fn failure(path: &Path) -> impl Fn(&dyn std::fmt::Display) -> PlotError + '_ {
     }
 }
 
-/// Largest |y| over `series` (finite values), at least `floor`.
-fn extent<'a>(series: impl Iterator<Item = &'a f64>, floor: f64) -> f64 {
-    series
-        .filter(|v| v.is_finite())
-        .fold(floor, |m, v| m.max(v.abs()))
+/// The legend entry of a line drawn in `style`.
+fn legend_line(style: ShapeStyle) -> impl Fn((i32, i32)) -> PathElement<(i32, i32)> {
+    move |(x, y)| PathElement::new([(x, y), (x + 20, y)], style)
 }
 
-/// `heading_runs.png`.
+/// Draws every run and the ±3σ envelope cut to `y` onto `chart` (rows from `from`).
+fn draw_runs<'a, DB: DrawingBackend + 'a, X: Ranged<ValueType = f64>>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<X, RangedCoordf64>>,
+    (t, from): (&[f64], usize),
+    errors: &[Vec<f64>],
+    band: &[f64],
+    r: Ranges,
+) -> Result<(), String> {
+    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    let y = r.y;
+    chart
+        .draw_series(LineSeries::new(
+            [(r.x.0, 0.0), (r.x.1, 0.0)],
+            BLACK.mix(0.6),
+        ))
+        .map_err(e)?;
+    let points = |v: &[f64], sign: f64| -> Vec<(f64, f64)> {
+        t[from..]
+            .iter()
+            .zip(&v[from..])
+            .filter(|(a, b)| **a > 0.0 && b.is_finite())
+            .map(|(a, b)| (*a, sign * b))
+            .collect()
+    };
+    for (k, run) in errors.iter().enumerate() {
+        let colour = Palette99::pick(k).mix(0.6);
+        for piece in clip(&points(run, 1.0), y.0, y.1) {
+            chart
+                .draw_series(LineSeries::new(piece, colour))
+                .map_err(e)?;
+        }
+    }
+    let envelope = BLACK.stroke_width(2);
+    let mut pieces = clip(&points(band, 1.0), y.0, y.1);
+    pieces.extend(clip(&points(band, -1.0), y.0, y.1));
+    if pieces.is_empty() {
+        pieces.push(Vec::new());
+    }
+    for (k, piece) in pieces.into_iter().enumerate() {
+        let drawn = chart
+            .draw_series(LineSeries::new(piece, envelope))
+            .map_err(e)?;
+        if k == 0 {
+            drawn
+                .label("±3σ (mean filter σ)")
+                .legend(legend_line(envelope));
+        }
+    }
+    Ok(())
+}
+
+/// Share of the runs' finite errors from row `from` inside ±`band`, and their RMS.
+fn window_stats(errors: &[Vec<f64>], band: &[f64], from: usize) -> (f64, f64) {
+    let (mut n, mut inside, mut sq) = (0usize, 0usize, 0.0);
+    for run in errors {
+        for (e, b) in run[from..].iter().zip(&band[from..]) {
+            if e.is_finite() {
+                n += 1;
+                inside += usize::from(e.abs() <= *b);
+                sq += e * e;
+            }
+        }
+    }
+    (
+        inside as f64 / n.max(1) as f64,
+        (sq / n.max(1) as f64).sqrt(),
+    )
+}
+
+/// `heading_runs.png`: the transient of every run on a log time axis (its evaluation start
+/// `skip_h` marked) beside the last [`STEADY_FRACTION`] scaled to the envelope and every run
+/// there, as the experiment's figures ([`crate::plots`]).
 pub fn heading_runs(
     ensemble: &Ensemble,
     rows: &[EpochRow],
@@ -39,10 +116,19 @@ pub fn heading_runs(
 ) -> Result<(), PlotError> {
     register_font();
     let fail = failure(path);
+    let fail_text = |message: String| PlotError {
+        path: path.to_path_buf(),
+        message,
+    };
     let t: Vec<f64> = rows.iter().map(|r| r.t_h).collect();
     let band: Vec<f64> = rows.iter().map(|r| 3.0 * r.heading_mean_sigma).collect();
-    let skip = rows.iter().position(|r| r.t_h >= skip_h).unwrap_or(0);
-    let root = BitMapBackend::new(path, (WIDTH, 2 * PANEL_HEIGHT + 50)).into_drawing_area();
+    let runs: Vec<&[f64]> = ensemble
+        .heading_errors
+        .iter()
+        .map(|e| &e[..t.len().min(e.len())])
+        .collect();
+    let errors: Vec<Vec<f64>> = runs.iter().map(|r| r.to_vec()).collect();
+    let root = BitMapBackend::new(path, (PAIR_WIDTH, PANEL_HEIGHT + 50)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| fail(&e))?;
     let title = format!(
         "Heading error of {} runs with the mean ±3σ",
@@ -51,67 +137,37 @@ pub fn heading_runs(
     let root = root
         .titled(&title, (FONT, 24).into_font())
         .map_err(|e| fail(&e))?;
-    let areas = root.split_evenly((2, 1));
-    for (panel, area) in areas.iter().enumerate() {
-        let from = if panel == 0 { 0 } else { skip };
-        if from >= t.len() {
-            continue;
-        }
-        let x0 = t[from];
-        let x1 = t.last().copied().unwrap_or(x0).max(x0 + 1e-6);
-        // The zoomed panel scales to the runs; the first also to the envelope.
-        let runs_extent = extent(
-            ensemble
-                .heading_errors
-                .iter()
-                .flat_map(|e| e[from..].iter()),
-            1e-3,
-        );
-        let y = if panel == 0 {
-            runs_extent.max(extent(band[from..].iter(), 0.0))
-        } else {
-            runs_extent.max(extent(band[from..].iter(), 0.0).min(2.0 * runs_extent))
-        } * 1.05;
-        let mut chart = ChartBuilder::on(area)
+    let areas = root.split_evenly((1, 2));
+    if let Some(r) = transient_ranges(&t, &runs, Some(&band)) {
+        let ticks = log_ticks(r.x);
+        let mut chart = ChartBuilder::on(&areas[0])
+            .caption("transient (log time)", (FONT, 17))
             .margin(12)
-            .x_label_area_size(40)
+            .x_label_area_size(45)
             .y_label_area_size(80)
-            .build_cartesian_2d(x0..x1, -y..y)
+            .build_cartesian_2d(
+                (r.x.0..r.x.1).log_scale().with_key_points(ticks),
+                r.y.0..r.y.1,
+            )
             .map_err(|e| fail(&e))?;
         chart
             .configure_mesh()
-            .x_desc("time since start, h")
+            .x_desc("time since start (log scale)")
             .y_desc("heading error, arcmin")
+            .x_label_formatter(&log_time_label)
+            .y_label_formatter(&|v| tick_label(v, r.y.1 - r.y.0))
             .label_style((FONT, 15))
             .light_line_style(RGBColor(238, 238, 238))
             .draw()
             .map_err(|e| fail(&e))?;
-        for (k, errors) in ensemble.heading_errors.iter().enumerate() {
-            let colour = Palette99::pick(k).mix(0.5);
-            let points = t[from..]
-                .iter()
-                .zip(&errors[from..])
-                .filter(|(_, e)| e.is_finite())
-                .map(|(a, b)| (*a, b.clamp(-y, y)));
+        draw_runs(&mut chart, (&t, 0), &errors, &band, r).map_err(fail_text)?;
+        if (r.x.0..=r.x.1).contains(&skip_h) {
+            let style = RED.stroke_width(1);
             chart
-                .draw_series(LineSeries::new(points, colour))
-                .map_err(|e| fail(&e))?;
-        }
-        let envelope = BLACK.stroke_width(2);
-        for sign in [1.0, -1.0] {
-            let points = t[from..]
-                .iter()
-                .zip(&band[from..])
-                .filter(|(_, b)| b.is_finite())
-                .map(|(a, b)| (*a, (sign * b).clamp(-y, y)));
-            let series = chart
-                .draw_series(LineSeries::new(points, envelope))
-                .map_err(|e| fail(&e))?;
-            if sign > 0.0 {
-                series
-                    .label("±3σ (mean filter σ)")
-                    .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], envelope));
-            }
+                .draw_series(LineSeries::new([(skip_h, r.y.0), (skip_h, r.y.1)], style))
+                .map_err(|e| fail(&e))?
+                .label("evaluation start")
+                .legend(legend_line(style));
         }
         chart
             .configure_series_labels()
@@ -121,6 +177,32 @@ pub fn heading_runs(
             .border_style(BLACK)
             .draw()
             .map_err(|e| fail(&e))?;
+    }
+    let from = steady_start(&t);
+    if let Some(r) = window_ranges(&t, from, &runs, Some(&band)) {
+        let (inside, rms) = window_stats(&errors, &band, from);
+        let caption = format!(
+            "steady state, last {:.0} %: RMS {rms:.3} arcmin, {:.1} % inside ±3σ",
+            100.0 * STEADY_FRACTION,
+            100.0 * inside
+        );
+        let mut chart = ChartBuilder::on(&areas[1])
+            .caption(caption, (FONT, 17))
+            .margin(12)
+            .x_label_area_size(45)
+            .y_label_area_size(80)
+            .build_cartesian_2d(r.x.0..r.x.1, r.y.0..r.y.1)
+            .map_err(|e| fail(&e))?;
+        chart
+            .configure_mesh()
+            .x_desc("time since start, h")
+            .y_desc("heading error, arcmin")
+            .y_label_formatter(&|v| tick_label(v, r.y.1 - r.y.0))
+            .label_style((FONT, 15))
+            .light_line_style(RGBColor(238, 238, 238))
+            .draw()
+            .map_err(|e| fail(&e))?;
+        draw_runs(&mut chart, (&t, from), &errors, &band, r).map_err(fail_text)?;
     }
     root.present().map_err(|e| fail(&e))
 }
