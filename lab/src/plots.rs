@@ -426,10 +426,11 @@ fn draw_transient<DB: DrawingBackend>(
         return Ok(());
     };
     let ticks = log_ticks(r.x);
+    let shown = (0..panel.x.len()).filter(|&i| panel.x[i] > 0.0);
     let band_max = panel
         .three_sigma
         .as_ref()
-        .and_then(|s| span(&[s], 0..s.len()))
+        .and_then(|s| span(&[s], shown))
         .map(|(_, hi)| hi);
     let mut caption = "transient (log time)".to_owned();
     if let Some(b) = band_max.filter(|b| *b > r.y.1) {
@@ -626,7 +627,10 @@ pub fn draw_figures(joined: &Joined, dir: &Path) -> Result<Vec<PathBuf>, PlotErr
             .iter()
             .map(|&i| 3.0 * joined.heading_sigma_arcmin[i])
             .collect();
-        let x_label = format!("time since the start of {segment}");
+        let x_label = match segment {
+            "whole run" => "time since start".to_owned(),
+            _ => format!("time since the start of {segment}"),
+        };
         let t_s: Vec<f64> = x.iter().map(|h| h * 3600.0).collect();
         let mean = trailing_mean(&t_s, &y, MEAN_WINDOW_S);
         let heading = Panel {

@@ -207,6 +207,14 @@ pub fn heading_runs(
     root.present().map_err(|e| fail(&e))
 }
 
+/// Ticks 1, 2, 5 × 10^k within [y0, y1] (a log axis of positive values).
+fn log_value_ticks(y0: f64, y1: f64) -> Vec<f64> {
+    (-6..=6)
+        .flat_map(|k| [1.0, 2.0, 5.0].map(|m| m * 10f64.powi(k)))
+        .filter(|v| (y0..=y1).contains(v))
+        .collect()
+}
+
 /// `nees.png`.
 pub fn nees(rows: &[EpochRow], skip_h: f64, path: &Path) -> Result<(), PlotError> {
     register_font();
@@ -249,12 +257,18 @@ pub fn nees(rows: &[EpochRow], skip_h: f64, path: &Path) -> Result<(), PlotError
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(80)
-            .build_cartesian_2d(first.0..last.0.max(first.0 + 1e-6), (y0..y1).log_scale())
+            .build_cartesian_2d(
+                first.0..last.0.max(first.0 + 1e-6),
+                (y0..y1)
+                    .log_scale()
+                    .with_key_points(log_value_ticks(y0, y1)),
+            )
             .map_err(|e| fail(&e))?;
         chart
             .configure_mesh()
             .x_desc("time since start, h")
             .y_desc(*label)
+            .y_label_formatter(&|v| format!("{v}"))
             .label_style((FONT, 15))
             .light_line_style(RGBColor(238, 238, 238))
             .draw()
@@ -286,4 +300,15 @@ pub fn nees(rows: &[EpochRow], skip_h: f64, path: &Path) -> Result<(), PlotError
             .map_err(|e| fail(&e))?;
     }
     root.present().map_err(|e| fail(&e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn log_value_ticks_are_one_two_five() {
+        assert_eq!(log_value_ticks(0.3, 3.0), [0.5, 1.0, 2.0]);
+        assert_eq!(log_value_ticks(0.04, 0.09), [0.05]);
+    }
 }
