@@ -207,12 +207,26 @@ pub fn heading_runs(
     root.present().map_err(|e| fail(&e))
 }
 
-/// Ticks 1, 2, 5 × 10^k within [y0, y1] (a log axis of positive values).
+/// Ticks 1, 2, 5 × 10^k within [y0, y1] (a log axis of positive values), finer when that gives
+/// fewer than three.
 fn log_value_ticks(y0: f64, y1: f64) -> Vec<f64> {
-    (-6..=6)
-        .flat_map(|k| [1.0, 2.0, 5.0].map(|m| m * 10f64.powi(k)))
-        .filter(|v| (y0..=y1).contains(v))
-        .collect()
+    let within = |mantissas: &[f64]| -> Vec<f64> {
+        (-6..=6)
+            .flat_map(|k| mantissas.iter().map(move |m| m * 10f64.powi(k)))
+            .filter(|v| (y0..=y1).contains(v))
+            .collect()
+    };
+    let coarse = within(&[1.0, 2.0, 5.0]);
+    if coarse.len() >= 3 {
+        return coarse;
+    }
+    within(&[1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0])
+}
+
+/// A tick label of a log axis: four decimals at most, trailing zeros dropped.
+fn log_value_label(v: &f64) -> String {
+    let text = format!("{v:.4}");
+    text.trim_end_matches('0').trim_end_matches('.').to_owned()
 }
 
 /// `nees.png`.
@@ -268,7 +282,7 @@ pub fn nees(rows: &[EpochRow], skip_h: f64, path: &Path) -> Result<(), PlotError
             .configure_mesh()
             .x_desc("time since start, h")
             .y_desc(*label)
-            .y_label_formatter(&|v| format!("{v}"))
+            .y_label_formatter(&log_value_label)
             .label_style((FONT, 15))
             .light_line_style(RGBColor(238, 238, 238))
             .draw()
@@ -309,6 +323,11 @@ mod tests {
     #[test]
     fn log_value_ticks_are_one_two_five() {
         assert_eq!(log_value_ticks(0.3, 3.0), [0.5, 1.0, 2.0]);
-        assert_eq!(log_value_ticks(0.04, 0.09), [0.05]);
+        let fine: Vec<String> = log_value_ticks(0.55, 1.6)
+            .iter()
+            .map(log_value_label)
+            .collect();
+        assert_eq!(fine, ["0.6", "0.7", "0.8", "0.9", "1", "1.5"]);
+        assert_eq!(log_value_label(&20.0), "20");
     }
 }
