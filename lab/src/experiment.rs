@@ -444,8 +444,8 @@ pub fn run_recording_analysis(file: &Path, out: &Path) -> Result<u8, ExperimentE
     Ok(exit::OK)
 }
 
-/// Without truth: `summary.json` of the recorded heading σ and modes, and `heading.png`
-/// (heading and its 3σ).
+/// Without truth: `summary.json` of the recorded heading σ and modes, `heading.png` and
+/// `heading_sigma.png` (its 3σ, transient and steady state).
 fn estimates_only(
     attitude: &Table,
     identity: &RunIdentity,
@@ -499,33 +499,40 @@ fn estimates_only(
         path: path.clone(),
         source,
     })?;
-    let panels = [
-        plots::Panel {
-            y_label: "heading, deg".to_owned(),
-            x: &t_h,
-            y: &heading_deg,
-            three_sigma: None,
-            smoothed: None,
-            range_includes_band: false,
-        },
-        plots::Panel {
-            y_label: "heading 3σ, arcmin".to_owned(),
-            x: &t_h,
-            y: &sigma3_arcmin,
-            three_sigma: None,
-            smoothed: None,
-            range_includes_band: false,
-        },
-    ];
+    let heading = plots::Panel {
+        y_label: "heading, deg".to_owned(),
+        unit: "deg",
+        label: "heading",
+        x: &t_h,
+        y: &heading_deg,
+        three_sigma: None,
+        smoothed: None,
+    };
     let figure = out.join("heading.png");
-    plots::draw_panels(
+    plots::draw_single(
         &figure,
-        "Recorded heading and its 3σ (no truth recorded)",
+        "Recorded heading (no truth recorded)",
+        "",
         "time since the first ESG sample, h",
-        &panels,
+        &heading,
+    )?;
+    let sigma = plots::Panel {
+        y_label: "heading 3σ, arcmin".to_owned(),
+        unit: "arcmin",
+        label: "3σ",
+        x: &t_h,
+        y: &sigma3_arcmin,
+        three_sigma: None,
+        smoothed: None,
+    };
+    plots::draw_panels(
+        &out.join("heading_sigma.png"),
+        "Recorded heading σ (no truth recorded)",
+        "time since the first ESG sample, h",
+        &[sigma],
     )?;
     println!(
-        "{} attitude rows, no truth: summary.json and heading.png in {}",
+        "{} attitude rows, no truth: summary.json, heading.png and heading_sigma.png in {}",
         t_h.len(),
         out.display()
     );

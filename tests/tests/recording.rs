@@ -200,7 +200,7 @@ fn a_recording_without_truth_or_inputs_is_analysed_or_refused_in_one_line() {
     assert_eq!(summary["truth"], false);
     assert_eq!(summary["attitude_rows"], 600);
     assert_eq!(summary["valid_share"], 1.0);
-    assert!(out.join("heading.png").exists());
+    assert!(out.join("heading.png").exists() && out.join("heading_sigma.png").exists());
 
     // Replaying it needs the service's inputs: from the recording, or --scenario.
     let prefix = unique_prefix("repno");
