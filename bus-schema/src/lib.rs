@@ -4,7 +4,7 @@
 //!
 //! | module | holds |
 //! |---|---|
-//! | [`payloads`] | `EsgSample`, `AidingSample`, `TruthSample`, `AttitudeSolution`, `StatusSample`, `Mode` |
+//! | [`payloads`] | `EsgSample`, `ImuSample`, `AidingSample`, `TruthSample`, `AttitudeSolution`, `StatusSample`, `Mode` |
 //! | [`control`] | `ControlRequest` / `ControlResponse` on `ssgc/control` |
 //! | [`validate`] | `validate()` of every payload, `ValidationError`, `RejectReason` |
 //! | [`sequence`] | `SequenceTracker`: duplicates, time order, gaps |
@@ -56,8 +56,8 @@ pub use control::{
     CONTROL_MESSAGE_LEN,
 };
 pub use payloads::{
-    AidingSample, AttitudeSolution, EsgSample, Mode, ModeReason, StatusSample, StreamSource,
-    TruthSample, COEFFICIENT_NAMES, MODE_CALIBRATION, MODE_CORRECTION, MODE_INIT,
+    AidingSample, AttitudeSolution, EsgSample, ImuSample, Mode, ModeReason, StatusSample,
+    StreamSource, TruthSample, COEFFICIENT_NAMES, MODE_CALIBRATION, MODE_CORRECTION, MODE_INIT,
 };
 pub use ports::OpenError;
 pub use qos::Topic;

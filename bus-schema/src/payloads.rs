@@ -135,6 +135,47 @@ impl AidingSample {
     }
 }
 
+/// IMU increments at the working rate: the integrals of the sensed angular rate and specific
+/// force over (t_ns − interval_ns, t_ns], in the IMU's sensor axes (docs/vertical.md §3).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("ssgc.ImuSample.v1")]
+pub struct ImuSample {
+    /// Sequence number, +1 per sample.
+    pub seq: u64,
+    /// Time of validity: the end of the interval, UTC ns since the Unix epoch.
+    pub t_ns: u64,
+    /// `CLOCK_MONOTONIC` at publication, ns.
+    pub publish_mono_ns: u64,
+    /// Length of the interval, ns (> 0).
+    pub interval_ns: u64,
+    /// Angle increment Δθ, sensor axes, rad.
+    pub delta_theta_rad: [f64; 3],
+    /// Velocity increment Δv (integral of the specific force), sensor axes, m/s.
+    pub delta_v_mps: [f64; 3],
+    /// Flag bits: [`ImuSample::SIMULATED`].
+    pub flags: u32,
+    /// Explicit padding to the 8-byte alignment; write 0.
+    pub reserved: u32,
+}
+
+impl ImuSample {
+    /// The sample comes from a simulator, not an instrument.
+    pub const SIMULATED: u32 = 1 << 0;
+    /// Flag bits defined by this schema version.
+    pub const KNOWN_FLAGS: u32 = Self::SIMULATED;
+
+    /// True if every bit of `flag` is set.
+    pub fn has(&self, flag: u32) -> bool {
+        self.flags & flag == flag
+    }
+
+    /// The interval, s.
+    pub fn interval_s(&self) -> f64 {
+        self.interval_ns as f64 * 1e-9
+    }
+}
+
 /// The simulator's truth, for evaluation only (the service never opens `ssgc/truth`).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]

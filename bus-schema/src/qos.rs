@@ -8,7 +8,7 @@
 //! (`ssgc/esg/event`, …, `ssgc/control/event`). A producer notifies after each publish; the
 //! consumer's WaitSet wakes on the listener and drains the subscriber.
 //!
-//! **Lossless topics** (`ssgc/esg`, `ssgc/aiding`, `ssgc/truth`): no safe overflow, and
+//! **Lossless topics** (`ssgc/esg`, `ssgc/imu`, `ssgc/aiding`, `ssgc/truth`): no safe overflow, and
 //! publishers use `BackpressureStrategy::RetryUntilDelivered`: when a connected subscriber's
 //! buffer is full, `send()` blocks inside the publisher (about 10 000 yields, then sleeps of
 //! 100 µs, then of 10 ms) until that subscriber takes a sample, so `--speed max` runs in
@@ -38,12 +38,16 @@ use core::time::Duration;
 
 use iceoryx2::prelude::ZeroCopySend;
 
-use crate::payloads::{AidingSample, AttitudeSolution, EsgSample, StatusSample, TruthSample};
+use crate::payloads::{
+    AidingSample, AttitudeSolution, EsgSample, ImuSample, StatusSample, TruthSample,
+};
 
 /// `ssgc/esg`: ESG samples, simulator → service, working rate.
 pub const ESG_SERVICE: &str = "ssgc/esg";
 /// `ssgc/aiding`: aiding, simulator → service, measurement rate.
 pub const AIDING_SERVICE: &str = "ssgc/aiding";
+/// `ssgc/imu`: IMU increments, simulator → service, working rate (grades `mems`, `fog`).
+pub const IMU_SERVICE: &str = "ssgc/imu";
 /// `ssgc/truth`: truth, simulator → evaluation (never opened by the service).
 pub const TRUTH_SERVICE: &str = "ssgc/truth";
 /// `ssgc/attitude`: attitude, service → clients, working rate.
@@ -57,6 +61,8 @@ pub const CONTROL_SERVICE: &str = "ssgc/control";
 pub const ESG_EVENT: &str = "ssgc/esg/event";
 /// Wake-up events of `ssgc/aiding`.
 pub const AIDING_EVENT: &str = "ssgc/aiding/event";
+/// Wake-up events of `ssgc/imu`.
+pub const IMU_EVENT: &str = "ssgc/imu/event";
 /// Wake-up events of `ssgc/truth`.
 pub const TRUTH_EVENT: &str = "ssgc/truth/event";
 /// Wake-up events of `ssgc/attitude`.
@@ -128,6 +134,8 @@ const fn latest(service: &'static str, event: &'static str, max: usize, own: usi
 
 /// `ssgc/esg`: lossless, 64 samples (0.64 s at 100 Hz) of slack before the simulator waits.
 pub const ESG: PubSubQos = lossless(ESG_SERVICE, ESG_EVENT, 64);
+/// `ssgc/imu`: lossless, as `ssgc/esg`.
+pub const IMU: PubSubQos = lossless(IMU_SERVICE, IMU_EVENT, 64);
 /// `ssgc/aiding`: lossless.
 pub const AIDING: PubSubQos = lossless(AIDING_SERVICE, AIDING_EVENT, 16);
 /// `ssgc/truth`: lossless.
@@ -193,6 +201,9 @@ pub trait Topic: Debug + Copy + ZeroCopySend + 'static {
 impl Topic for EsgSample {
     const QOS: PubSubQos = ESG;
 }
+impl Topic for ImuSample {
+    const QOS: PubSubQos = IMU;
+}
 impl Topic for AidingSample {
     const QOS: PubSubQos = AIDING;
 }
@@ -212,14 +223,14 @@ mod tests {
 
     #[test]
     fn event_names_sit_next_to_the_data_services() {
-        for q in [ESG, AIDING, TRUTH, ATTITUDE, STATUS] {
+        for q in [ESG, IMU, AIDING, TRUTH, ATTITUDE, STATUS] {
             assert_eq!(q.event, format!("{}/event", q.service));
             assert!(q.subscriber_buffer_size <= q.subscriber_max_buffer_size);
             assert!(q.history_size <= q.subscriber_buffer_size);
         }
         assert_eq!(CONTROL.event, format!("{}/event", CONTROL.service));
         // One producer per stream.
-        for q in [ESG, AIDING, TRUTH, ATTITUDE, STATUS] {
+        for q in [ESG, IMU, AIDING, TRUTH, ATTITUDE, STATUS] {
             assert_eq!(q.max_publishers, 1, "{}", q.service);
         }
         assert_eq!(CONTROL.max_servers, 1);

@@ -24,7 +24,9 @@
 
 use core::f64::consts::{FRAC_PI_2, PI, TAU};
 
-use crate::payloads::{AidingSample, AttitudeSolution, EsgSample, Mode, StatusSample, TruthSample};
+use crate::payloads::{
+    AidingSample, AttitudeSolution, EsgSample, ImuSample, Mode, StatusSample, TruthSample,
+};
 
 /// Largest accepted | |v| − 1 | of a unit vector.
 pub const UNIT_NORM_TOLERANCE: f64 = 1e-6;
@@ -34,6 +36,8 @@ pub const MAX_SPECIFIC_FORCE_MPS2: f64 = 1000.0;
 pub const MAX_ABS_HEIGHT_M: f64 = 100_000.0;
 /// Largest accepted velocity component over ground, m/s.
 pub const MAX_ABS_VELOCITY_MPS: f64 = 1000.0;
+/// Largest accepted mean angular rate of an IMU increment, rad/s.
+pub const MAX_ABS_IMU_RATE_RAD_S: f64 = 100.0;
 /// Largest accepted |heading rate|, rad/s (far beyond any vessel's turn).
 pub const MAX_ABS_HEADING_RATE_RAD_S: f64 = 10.0;
 
@@ -98,6 +102,9 @@ pub enum ValidationError {
         /// The contradictory bits.
         bits: u32,
     },
+    /// An interval field (`ImuSample::interval_ns`) is zero.
+    #[error("interval_ns is zero")]
+    NonPositiveInterval,
     /// A `mode` field holds no [`Mode`] code.
     #[error("unknown mode code {code}")]
     UnknownMode {
@@ -210,7 +217,9 @@ impl ValidationError {
             ValidationError::UnknownFlags { .. } | ValidationError::ConflictingFlags { .. } => {
                 RejectReason::UnknownFlags
             }
-            ValidationError::UnknownMode { .. } => RejectReason::Other,
+            ValidationError::UnknownMode { .. } | ValidationError::NonPositiveInterval => {
+                RejectReason::Other
+            }
             ValidationError::DuplicateSeq { .. } => RejectReason::DuplicateSeq,
             ValidationError::TimeBackwards { .. } => RejectReason::TimeBackwards,
         }
@@ -330,6 +339,32 @@ impl EsgSample {
         let f = self.specific_force_mps2;
         let magnitude = (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt();
         bounded("specific_force_mps2", magnitude, MAX_SPECIFIC_FORCE_MPS2)
+    }
+}
+
+impl ImuSample {
+    /// Checks the sample against the rules of [`crate::validate`]: a positive interval, finite
+    /// increments, |Δθ| ≤ [`MAX_ABS_IMU_RATE_RAD_S`] and |Δv| ≤ [`MAX_SPECIFIC_FORCE_MPS2`] times
+    /// the interval.
+    pub fn validate(&self) -> Result<(), ValidationError> {
+        known_flags(self.flags, Self::KNOWN_FLAGS)?;
+        if self.interval_ns == 0 {
+            return Err(ValidationError::NonPositiveInterval);
+        }
+        let dt = self.interval_s();
+        finite_all("delta_theta_rad", &self.delta_theta_rad)?;
+        finite_all("delta_v_mps", &self.delta_v_mps)?;
+        let norm = |v: &[f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        bounded(
+            "delta_theta_rad",
+            norm(&self.delta_theta_rad),
+            MAX_ABS_IMU_RATE_RAD_S * dt,
+        )?;
+        bounded(
+            "delta_v_mps",
+            norm(&self.delta_v_mps),
+            MAX_SPECIFIC_FORCE_MPS2 * dt,
+        )
     }
 }
 
@@ -643,6 +678,43 @@ mod tests {
                 field: "coefficients_deg_h"
             })
         );
+    }
+
+    #[test]
+    fn imu_rejects_each_bad_case() {
+        let good = ImuSample {
+            interval_ns: 10_000_000,
+            delta_theta_rad: [7e-7, 3e-7, 6e-7],
+            delta_v_mps: [0.001, -0.002, 0.098],
+            flags: ImuSample::SIMULATED,
+            ..ImuSample::default()
+        };
+        good.validate().unwrap();
+        let with = |edit: fn(&mut ImuSample)| {
+            let mut s = good;
+            edit(&mut s);
+            s.validate().map_err(|e| e.reason())
+        };
+        assert_eq!(with(|s| s.interval_ns = 0), Err(RejectReason::Other));
+        assert_eq!(
+            with(|s| s.delta_theta_rad[1] = f64::NAN),
+            Err(RejectReason::NonFinite)
+        );
+        assert_eq!(
+            with(|s| s.delta_v_mps[2] = f64::INFINITY),
+            Err(RejectReason::NonFinite)
+        );
+        // 100 rad/s and 1000 m/s² over the 10 ms interval are the limits.
+        assert_eq!(with(|s| s.delta_theta_rad[0] = 0.99), Ok(()));
+        assert_eq!(
+            with(|s| s.delta_theta_rad[0] = 1.01),
+            Err(RejectReason::HugeValue)
+        );
+        assert_eq!(
+            with(|s| s.delta_v_mps[0] = 10.1),
+            Err(RejectReason::HugeValue)
+        );
+        assert_eq!(with(|s| s.flags = 1 << 5), Err(RejectReason::UnknownFlags));
     }
 
     #[test]
