@@ -33,7 +33,7 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
-use bus_schema::{AidingSample, AttitudeSolution, EsgSample, StatusSample, TruthSample};
+use bus_schema::{AidingSample, AttitudeSolution, EsgSample, ImuSample, StatusSample, TruthSample};
 use mcap::read::{MessageStream, Options};
 use mcap::records::MessageHeader;
 use mcap::McapError;
@@ -55,6 +55,8 @@ pub const PROFILE: &str = "";
 pub enum Recorded {
     /// `ssgc/esg`.
     Esg(EsgSample),
+    /// `ssgc/imu`.
+    Imu(ImuSample),
     /// `ssgc/aiding`.
     Aiding(AidingSample),
     /// `ssgc/truth`.
@@ -70,6 +72,7 @@ impl Recorded {
     pub fn kind(&self) -> Kind {
         match self {
             Recorded::Esg(_) => Kind::Esg,
+            Recorded::Imu(_) => Kind::Imu,
             Recorded::Aiding(_) => Kind::Aiding,
             Recorded::Truth(_) => Kind::Truth,
             Recorded::Attitude(_) => Kind::Attitude,
@@ -81,6 +84,7 @@ impl Recorded {
     pub fn seq(&self) -> u64 {
         match self {
             Recorded::Esg(s) => s.seq,
+            Recorded::Imu(s) => s.seq,
             Recorded::Aiding(s) => s.seq,
             Recorded::Truth(s) => s.seq,
             Recorded::Attitude(s) => s.seq,
@@ -92,6 +96,7 @@ impl Recorded {
     pub fn t_ns(&self) -> u64 {
         match self {
             Recorded::Esg(s) => s.t_ns,
+            Recorded::Imu(s) => s.t_ns,
             Recorded::Aiding(s) => s.t_ns,
             Recorded::Truth(s) => s.t_ns,
             Recorded::Attitude(s) => s.t_ns,
@@ -102,6 +107,7 @@ impl Recorded {
     fn encode_into(&self, out: &mut Vec<u8>) -> Result<(), serde_json::Error> {
         match self {
             Recorded::Esg(s) => json::encode_into(s, out),
+            Recorded::Imu(s) => json::encode_into(s, out),
             Recorded::Aiding(s) => json::encode_into(s, out),
             Recorded::Truth(s) => json::encode_into(s, out),
             Recorded::Attitude(s) => json::encode_into(s, out),
@@ -112,6 +118,7 @@ impl Recorded {
     fn decode(kind: Kind, text: &str) -> Result<Recorded, DecodeError> {
         Ok(match kind {
             Kind::Esg => Recorded::Esg(EsgSample::decode(text)?),
+            Kind::Imu => Recorded::Imu(ImuSample::decode(text)?),
             Kind::Aiding => Recorded::Aiding(AidingSample::decode(text)?),
             Kind::Truth => Recorded::Truth(TruthSample::decode(text)?),
             Kind::Attitude => Recorded::Attitude(AttitudeSolution::decode(text)?),

@@ -22,7 +22,7 @@ use serde::{Serialize, Serializer};
 use serde_json::{Map, Value};
 
 use bus_schema::{
-    AidingSample, AttitudeSolution, EsgSample, StatusSample, StreamSource, TruthSample,
+    AidingSample, AttitudeSolution, EsgSample, ImuSample, StatusSample, StreamSource, TruthSample,
 };
 
 /// Why a JSON message does not decode into its payload.
@@ -283,6 +283,11 @@ payload!(EsgSample, "ssgc.EsgSample.v2", {
     specific_force_mps2: [f64; 3], flags: u32, reserved: u32,
 });
 
+payload!(ImuSample, "ssgc.ImuSample.v1", {
+    seq: u64, t_ns: u64, publish_mono_ns: u64, interval_ns: u64, delta_theta_rad: [f64; 3],
+    delta_v_mps: [f64; 3], flags: u32, reserved: u32,
+});
+
 payload!(AidingSample, "ssgc.AidingSample.v2", {
     seq: u64, t_ns: u64, publish_mono_ns: u64, lat_rad: f64, lon_rad: f64, height_m: f64,
     position_sigma_m: f64, ref_heading_rad: f64, ref_heading_sigma_rad: f64,
@@ -383,6 +388,17 @@ mod tests {
             reserved: 7,
         };
         assert_eq!(EsgSample::decode(&encode(&esg).unwrap()).unwrap(), esg);
+        let imu = ImuSample {
+            seq: 3,
+            t_ns: 1_774_000_000_010_000_000,
+            publish_mono_ns: 11,
+            interval_ns: 10_000_000,
+            delta_theta_rad: [f(), f(), f()],
+            delta_v_mps: [f(), f(), f()],
+            flags: u32::MAX,
+            reserved: 9,
+        };
+        assert_eq!(ImuSample::decode(&encode(&imu).unwrap()).unwrap(), imu);
         let truth = TruthSample {
             seq: 5,
             coefficients_deg_h: core::array::from_fn(|_| f()),

@@ -9,7 +9,9 @@
 //! assert!(Kind::parse_list("esg,control").is_err());
 //! ```
 
-use bus_schema::{qos, AidingSample, AttitudeSolution, EsgSample, StatusSample, TruthSample};
+use bus_schema::{
+    qos, AidingSample, AttitudeSolution, EsgSample, ImuSample, StatusSample, TruthSample,
+};
 
 use crate::json::Payload;
 
@@ -20,6 +22,8 @@ pub enum Kind {
     Aiding,
     /// `ssgc/esg`.
     Esg,
+    /// `ssgc/imu` (grades `mems`, `fog`).
+    Imu,
     /// `ssgc/truth`.
     Truth,
     /// `ssgc/attitude`.
@@ -30,9 +34,10 @@ pub enum Kind {
 
 impl Kind {
     /// Every topic, in the order of a step.
-    pub const ALL: [Kind; 5] = [
+    pub const ALL: [Kind; 6] = [
         Kind::Aiding,
         Kind::Esg,
+        Kind::Imu,
         Kind::Truth,
         Kind::Attitude,
         Kind::Status,
@@ -45,6 +50,7 @@ impl Kind {
     pub fn service(self) -> &'static str {
         match self {
             Kind::Esg => qos::ESG_SERVICE,
+            Kind::Imu => qos::IMU_SERVICE,
             Kind::Aiding => qos::AIDING_SERVICE,
             Kind::Truth => qos::TRUTH_SERVICE,
             Kind::Attitude => qos::ATTITUDE_SERVICE,
@@ -61,6 +67,7 @@ impl Kind {
     pub fn schema_name(self) -> &'static str {
         match self {
             Kind::Esg => EsgSample::SCHEMA_NAME,
+            Kind::Imu => ImuSample::SCHEMA_NAME,
             Kind::Aiding => AidingSample::SCHEMA_NAME,
             Kind::Truth => TruthSample::SCHEMA_NAME,
             Kind::Attitude => AttitudeSolution::SCHEMA_NAME,
@@ -73,6 +80,7 @@ impl Kind {
         use crate::json::schema_bytes;
         match self {
             Kind::Esg => schema_bytes::<EsgSample>(),
+            Kind::Imu => schema_bytes::<ImuSample>(),
             Kind::Aiding => schema_bytes::<AidingSample>(),
             Kind::Truth => schema_bytes::<TruthSample>(),
             Kind::Attitude => schema_bytes::<AttitudeSolution>(),
@@ -97,7 +105,9 @@ impl Kind {
         let mut kinds = Vec::new();
         for name in list.split(',').map(str::trim).filter(|s| !s.is_empty()) {
             let kind = Kind::from_name(name).ok_or_else(|| {
-                format!("unknown service {name:?} (known: esg, aiding, truth, attitude, status)")
+                format!(
+                    "unknown service {name:?} (known: esg, imu, aiding, truth, attitude, status)"
+                )
             })?;
             if !kinds.contains(&kind) {
                 kinds.push(kind);

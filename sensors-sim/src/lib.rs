@@ -9,9 +9,11 @@
 //! | [`scenario`] | the scenario file, validated key by key |
 //! | [`motion`], [`truth`] | the vehicle's motion and the truth model |
 //! | [`sensors`], [`streams`] | sensor outputs and their independent random streams |
+//! | [`imu`] | the strapdown IMU of `[imu] grade = "mems" \| "fog"` (`ssgc/imu`) |
 //! | [`simulator`] | the per-step facade: truth, ESG sample, aiding message |
 //! | [`payloads`] | readings and truth → bus payloads |
 //! | [`truth_csv`], [`truth_file`] | `truth.csv` |
+pub mod imu;
 pub mod motion;
 pub mod pacing;
 pub mod payloads;

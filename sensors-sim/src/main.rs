@@ -20,14 +20,14 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use bus_schema::ports::OpenError;
-use sensors_sim::scenario::{Scenario, ScenarioError};
+use sensors_sim::scenario::{ImuGrade, Scenario, ScenarioError};
 use sensors_sim::simulator::{SimStep, Simulator};
 use tracing::{debug, info, warn};
 
 use crate::cli::{Cli, ParseOutcome, Speed, TimeJump};
 use crate::publish::{Bus, PublishError};
 use sensors_sim::pacing::{Lateness, Pacer};
-use sensors_sim::payloads::{aiding_sample, esg_sample, truth_sample};
+use sensors_sim::payloads::{aiding_sample, esg_sample, imu_sample, truth_sample};
 use sensors_sim::truth_file::{TruthFile, TruthFileError};
 
 /// The node name on the bus.
@@ -204,7 +204,8 @@ fn run(
     scenario: &Scenario,
     mut truth_file: Option<&mut TruthFile>,
 ) -> Result<Summary, RunError> {
-    let mut bus = Bus::open(NODE_NAME, &STOP, cli.aiding_to.is_none())?;
+    let with_imu = scenario.imu.grade != ImuGrade::Given;
+    let mut bus = Bus::open(NODE_NAME, &STOP, cli.aiding_to.is_none(), with_imu)?;
     let mut nmea = cli.aiding_to.map(NmeaAiding::open).transpose()?;
     if STOP.load(Ordering::Relaxed) {
         warn!("a stop signal arrived during start-up");
@@ -409,8 +410,8 @@ enum StepError {
     TruthFile(TruthFileError),
 }
 
-/// Publishes one step: the aiding first (so a consumer that drains aiding before each ESG
-/// sample sees it), then the ESG sample, then the truth and its CSV row. Returns the
+/// Publishes one step: the aiding and the IMU increments first (so a consumer that drains them
+/// before each ESG sample sees them), then the ESG sample, then the truth and its CSV row. Returns the
 /// `publish_mono_ns` of the ESG sample.
 fn publish_step(
     bus: &mut Bus,
@@ -428,6 +429,11 @@ fn publish_step(
             (None, Some(nmea)) => nmea.send(&aiding_sample(aiding)),
             (None, None) => {}
         }
+    }
+    if let (Some(channel), Some(imu)) = (bus.imu.as_mut(), &step.imu) {
+        channel
+            .publish(imu_sample(imu))
+            .map_err(StepError::Publish)?;
     }
     let published_ns = bus
         .esg

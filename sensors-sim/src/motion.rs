@@ -122,6 +122,14 @@ impl Harmonic {
         }
         self.amp * (TAU * (t * self.freq).fract()).sin()
     }
+
+    /// d/dt of [`Harmonic::at`].
+    fn rate(&self, t: f64) -> f64 {
+        if self.amp == 0.0 {
+            return 0.0;
+        }
+        self.amp * TAU * self.freq * (TAU * (t * self.freq).fract()).cos()
+    }
 }
 
 /// The scenario's motion as a function of time (no state: position is integrated by
@@ -212,6 +220,16 @@ impl MotionProfile {
             roll: self.roll.at(t_s),
             course,
             course_rate,
+        }
+    }
+
+    /// dK/dt (course rate + yaw), dθ/dt, dγ/dt at `t_s`, rad/s.
+    pub fn attitude_rates(&self, t_s: f64) -> crate::imu::AttitudeRates {
+        let (_, course_rate) = self.course(t_s);
+        crate::imu::AttitudeRates {
+            heading: course_rate + self.yaw.rate(t_s),
+            pitch: self.pitch.rate(t_s),
+            roll: self.roll.rate(t_s),
         }
     }
 

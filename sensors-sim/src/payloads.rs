@@ -2,9 +2,10 @@
 //! used by the publishing process and by in-process runs alike, so both feed the service the
 //! same numbers.
 
-use bus_schema::{wrap_two_pi, AidingSample, EsgSample, TruthSample};
+use bus_schema::{wrap_two_pi, AidingSample, EsgSample, ImuSample, TruthSample};
 use esg_model::earth::wrap_pi;
 
+use crate::imu::ImuReading;
 use crate::sensors::{AidingReading, EsgReading, HeadingKind};
 use crate::truth::TruthEpoch;
 
@@ -44,6 +45,18 @@ pub fn aiding_sample(r: &AidingReading) -> AidingSample {
         velocity_east_mps: r.velocity_ne[1],
         flags: AidingSample::POSITION_VALID | AidingSample::VELOCITY_VALID | heading_flag,
         ..AidingSample::default()
+    }
+}
+
+/// The IMU sample of a reading.
+pub fn imu_sample(r: &ImuReading) -> ImuSample {
+    ImuSample {
+        t_ns: r.t_ns,
+        interval_ns: r.interval_ns,
+        delta_theta_rad: r.delta_theta.into(),
+        delta_v_mps: r.delta_v.into(),
+        flags: ImuSample::SIMULATED,
+        ..ImuSample::default()
     }
 }
 

@@ -8,7 +8,7 @@
 //!
 //! ```ignore
 //! let stop: &'static AtomicBool = ...;
-//! let mut bus = Bus::open("ssgc-sim", stop, true)?;
+//! let mut bus = Bus::open("ssgc-sim", stop, true, false)?;
 //! bus.aiding.as_mut().unwrap().publish(aiding_sample(&reading))?; // before the ESG sample
 //! bus.esg.publish(esg_sample(&step.esg))?;
 //! ```
@@ -18,7 +18,9 @@ use std::time::Duration;
 
 use bus_schema::lockstep::{self, SendLosslessError};
 use bus_schema::ports::{self, OpenError, PubSubService};
-use bus_schema::{monotonic_ns, qos, AidingSample, EsgSample, Topic, TruthSample, ValidationError};
+use bus_schema::{
+    monotonic_ns, qos, AidingSample, EsgSample, ImuSample, Topic, TruthSample, ValidationError,
+};
 use iceoryx2::port::notifier::{Notifier, NotifierNotifyError};
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::{BackpressureAction, BackpressureInfo, SendError};
@@ -80,7 +82,7 @@ macro_rules! outgoing {
         }
     )*};
 }
-outgoing!(EsgSample, AidingSample, TruthSample);
+outgoing!(EsgSample, ImuSample, AidingSample, TruthSample);
 
 /// One topic: its service, publisher, the notifier of its event service and the next `seq`.
 pub struct Channel<T: Outgoing> {
@@ -190,6 +192,8 @@ fn lossless_publisher<T: Topic>(
 pub struct Bus {
     /// `ssgc/esg`.
     pub esg: Channel<EsgSample>,
+    /// `ssgc/imu` (grades `mems` and `fog` only).
+    pub imu: Option<Channel<ImuSample>>,
     /// `ssgc/aiding` (None with `--aiding-to`: the aiding goes out as NMEA instead).
     pub aiding: Option<Channel<AidingSample>>,
     /// `ssgc/truth`.
@@ -199,16 +203,18 @@ pub struct Bus {
 }
 
 impl Bus {
-    /// Creates the node `name` and opens the topics (`ssgc/aiding` only `with_aiding`).
-    /// `stop` aborts blocked sends.
+    /// Creates the node `name` and opens the topics (`ssgc/aiding` only `with_aiding`,
+    /// `ssgc/imu` only `with_imu`). `stop` aborts blocked sends.
     pub fn open(
         name: &str,
         stop: &'static AtomicBool,
         with_aiding: bool,
+        with_imu: bool,
     ) -> Result<Bus, OpenError> {
         let node = ports::node(name)?;
         Ok(Bus {
             esg: Channel::open(&node, stop)?,
+            imu: with_imu.then(|| Channel::open(&node, stop)).transpose()?,
             aiding: with_aiding
                 .then(|| Channel::open(&node, stop))
                 .transpose()?,

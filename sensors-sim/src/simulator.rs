@@ -35,6 +35,7 @@
 //! assert_eq!(steps[0].truth.t_s, 0.0);
 //! ```
 
+use crate::imu::{ImuModel, ImuReading};
 use crate::scenario::Scenario;
 use crate::sensors::{AidingReading, EsgReading, SensorModel};
 use crate::truth::{TruthEpoch, TruthModel};
@@ -48,6 +49,9 @@ pub struct SimStep {
     pub esg: EsgReading,
     /// The aiding message (`ssgc/aiding`), at the measurement rate only.
     pub aiding: Option<AidingReading>,
+    /// The IMU increments over the period ending here (`ssgc/imu`): grades `mems` and `fog`,
+    /// from the second step on.
+    pub imu: Option<ImuReading>,
 }
 
 impl SimStep {
@@ -63,6 +67,9 @@ impl SimStep {
 pub struct Simulator {
     truth: TruthModel,
     sensors: SensorModel,
+    /// `None` with `grade = "given"`.
+    imu: Option<ImuModel>,
+    imu_reading: Option<ImuReading>,
     steps_per_measurement: u64,
     working_steps: u64,
     next_index: u64,
@@ -77,6 +84,8 @@ impl Simulator {
         Self {
             truth: TruthModel::new(scenario),
             sensors: SensorModel::new(scenario),
+            imu: ImuModel::new(scenario),
+            imu_reading: None,
             steps_per_measurement: scenario.steps_per_measurement().max(1),
             working_steps: scenario.working_steps(),
             next_index: 0,
@@ -87,10 +96,12 @@ impl Simulator {
     /// The next working step, or `None` after the last one. Allocation-free.
     pub fn next_step(&mut self) -> Option<SimStep> {
         let (truth, esg, aiding) = self.advance()?;
+        let truth = *truth;
         Some(SimStep {
-            truth: *truth,
+            truth,
             esg,
             aiding,
+            imu: self.imu_reading,
         })
     }
 
@@ -100,11 +111,13 @@ impl Simulator {
         if self.next_index >= self.working_steps {
             return None;
         }
-        let truth = if self.next_index == 0 {
-            self.truth.epoch()
-        } else {
-            self.truth.step()
-        };
+        if self.next_index != 0 {
+            self.truth.step();
+        }
+        let truth = self.truth.epoch();
+        if let Some(imu) = &mut self.imu {
+            self.imu_reading = imu.advance(self.truth.motion(), truth);
+        }
         let esg = self.sensors.esg(truth);
         let aiding = if self.steps_to_measurement == 0 {
             self.steps_to_measurement = self.steps_per_measurement;
@@ -115,6 +128,12 @@ impl Simulator {
         self.steps_to_measurement -= 1;
         self.next_index += 1;
         Some((truth, esg, aiding))
+    }
+
+    /// The IMU increments of the last step produced (`None` with `grade = "given"` and at the
+    /// first step).
+    pub fn imu(&self) -> Option<&ImuReading> {
+        self.imu_reading.as_ref()
     }
 
     /// Working steps of the whole run.

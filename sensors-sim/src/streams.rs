@@ -31,6 +31,12 @@ pub enum Stream {
     RefHeading = 5,
     /// Random walk of the true drift coefficients.
     DriftRandomWalk = 6,
+    /// The IMU's draws at start: turn-on biases, scale factors, misalignments.
+    ImuCalibration = 7,
+    /// The gyros' instability and angle random walk.
+    ImuGyro = 8,
+    /// The accelerometers' instability and velocity random walk.
+    ImuAccel = 9,
 }
 
 /// The ChaCha8 generator of `stream` for `seed`.

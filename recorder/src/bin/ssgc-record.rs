@@ -17,7 +17,8 @@ use std::time::{Duration, Instant};
 
 use bus_schema::ports::{self, OpenError, PubSubService};
 use bus_schema::{
-    utc_now_ns, AidingSample, AttitudeSolution, EsgSample, StatusSample, Topic, TruthSample,
+    utc_now_ns, AidingSample, AttitudeSolution, EsgSample, ImuSample, StatusSample, Topic,
+    TruthSample,
 };
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::subscriber::Subscriber;
@@ -163,7 +164,7 @@ macro_rules! recordable {
         }
     )*};
 }
-recordable!(EsgSample => Esg, AidingSample => Aiding, TruthSample => Truth,
+recordable!(EsgSample => Esg, ImuSample => Imu, AidingSample => Aiding, TruthSample => Truth,
     AttitudeSolution => Attitude, StatusSample => Status);
 
 /// One recorded service: its subscriber and counts (the listener lives apart, see [`Taps`]).
@@ -236,6 +237,7 @@ fn open_kind(
 ) -> Result<(Box<dyn Tap>, Listener<ipc::Service>), OpenError> {
     match kind {
         Kind::Esg => open_tap::<EsgSample>(node, create),
+        Kind::Imu => open_tap::<ImuSample>(node, create),
         Kind::Aiding => open_tap::<AidingSample>(node, create),
         Kind::Truth => open_tap::<TruthSample>(node, create),
         Kind::Attitude => open_tap::<AttitudeSolution>(node, create),

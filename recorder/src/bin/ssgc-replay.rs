@@ -24,7 +24,7 @@ use std::time::{Duration, Instant};
 
 use bus_schema::lockstep::{self, SendLosslessError};
 use bus_schema::ports::{self, OpenError, PubSubService};
-use bus_schema::{monotonic_ns, qos, AidingSample, EsgSample, Topic, TruthSample};
+use bus_schema::{monotonic_ns, qos, AidingSample, EsgSample, ImuSample, Topic, TruthSample};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::{BackpressureAction, BackpressureInfo};
@@ -283,6 +283,9 @@ fn run(cli: &Cli) -> Result<(), RunError> {
     let mut aiding = want(Kind::Aiding)
         .then(|| Outlet::<AidingSample>::open(&node))
         .transpose()?;
+    let mut imu = want(Kind::Imu)
+        .then(|| Outlet::<ImuSample>::open(&node))
+        .transpose()?;
     let mut truth = want(Kind::Truth)
         .then(|| Outlet::<TruthSample>::open(&node))
         .transpose()?;
@@ -318,6 +321,7 @@ fn run(cli: &Cli) -> Result<(), RunError> {
         let selected = match entry.sample {
             Recorded::Esg(_) => esg.is_some(),
             Recorded::Aiding(_) => aiding.is_some(),
+            Recorded::Imu(_) => imu.is_some(),
             Recorded::Truth(_) => truth.is_some(),
             _ => false,
         };
@@ -339,6 +343,10 @@ fn run(cli: &Cli) -> Result<(), RunError> {
                 o.publish(s)
             }),
             Recorded::Aiding(mut s) => aiding.as_mut().map(|o| {
+                s.publish_mono_ns = monotonic_ns();
+                o.publish(s)
+            }),
+            Recorded::Imu(mut s) => imu.as_mut().map(|o| {
                 s.publish_mono_ns = monotonic_ns();
                 o.publish(s)
             }),

@@ -68,6 +68,10 @@
 //! | `esg.modulation_period_s` | 600 | > 0 |
 //! | `esg.pickoff_noise_arcsec`, `esg.drift_random_walk_deg_h_per_sqrt_h` | 0 | ≥ 0 |
 //! | `imu.roll_pitch_noise_arcsec`, `imu.accel_noise_mps2` | 0 | ≥ 0 |
+//! | `imu.grade` | `"given"` | `"given"`, `"mems"` or `"fog"` (docs/vertical.md §2) |
+//! | `imu.lever_arm_m` `[x, y, z]` | 0 | finite; `mems`/`fog` only |
+//! | `imu.gyro_bias_deg_h`, `…_instability_deg_h`, `arw_deg_per_sqrt_h`, `accel_bias_ug`, `…_instability_ug`, `vrw_mps_per_sqrt_h`, `…_scale_factor_ppm`, `…_misalignment_urad` | the grade's preset | ≥ 0; `mems`/`fog` only |
+//! | `imu.gyro_instability_time_s`, `imu.accel_instability_time_s` | 3600 | > 0; `mems`/`fog` only |
 //! | `aiding.position_noise_m`, `aiding.ref_heading_noise_arcmin` | 0 | ≥ 0 |
 //! | `aiding.ref_heading_until_h` | whole run | in [0, duration] |
 //! | `filter.mode` | `"calibration"` | `"calibration"` or `"correction"` |
@@ -98,8 +102,8 @@ mod validate;
 /// The coefficient keys in the fixed order of every `[f64; 12]` (ALGORITHMS.md §5.2).
 pub use esg_model::drift_model::COEFF_NAMES as COEFFICIENT_NAMES;
 pub use spec::{
-    AidingSpec, EpochUtc, EsgSpec, FilterMode, FilterSpec, ImuSpec, MotionSpec, ServiceSpec,
-    SiteSpec, TimeSpec, Turn,
+    AidingSpec, EpochUtc, EsgSpec, FilterMode, FilterSpec, ImuGrade, ImuSpec, MotionSpec,
+    ServiceSpec, SiteSpec, TimeSpec, Turn,
 };
 /// How the service waits for samples (the service config's `runtime.wait_strategy`).
 pub use ssgc_config::WaitStrategy;

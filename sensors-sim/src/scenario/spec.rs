@@ -152,12 +152,41 @@ pub struct EsgSpec {
     pub drift_random_walk_deg_h_per_sqrt_h: f64,
 }
 
-/// `[imu]`: the vertical source and the accelerometers.
+/// `[imu]`: the vertical source and the accelerometers; with `grade` `mems` or `fog` also the
+/// strapdown IMU of `ssgc/imu` (docs/vertical.md §2), each error key overriding the preset.
 #[derive(Debug, Clone, Default, PartialEq, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ImuSpec {
     pub roll_pitch_noise_arcsec: f64,
     pub accel_noise_mps2: f64,
+    pub grade: ImuGrade,
+    /// Body axes, m, from the centre of the motion.
+    pub lever_arm_m: Option<[f64; 3]>,
+    pub gyro_bias_deg_h: Option<f64>,
+    pub gyro_instability_deg_h: Option<f64>,
+    pub gyro_instability_time_s: Option<f64>,
+    pub arw_deg_per_sqrt_h: Option<f64>,
+    pub accel_bias_ug: Option<f64>,
+    pub accel_instability_ug: Option<f64>,
+    pub accel_instability_time_s: Option<f64>,
+    pub vrw_mps_per_sqrt_h: Option<f64>,
+    pub gyro_scale_factor_ppm: Option<f64>,
+    pub accel_scale_factor_ppm: Option<f64>,
+    pub gyro_misalignment_urad: Option<f64>,
+    pub accel_misalignment_urad: Option<f64>,
+}
+
+/// `imu.grade`: where the vertical comes from.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ImuGrade {
+    /// Roll and pitch handed over with white noise (the paper's set-up); no `ssgc/imu`.
+    #[default]
+    Given,
+    /// A MEMS IMU publishing `ssgc/imu`.
+    Mems,
+    /// A fibre-optic-gyro IMU publishing `ssgc/imu`.
+    Fog,
 }
 
 /// `[aiding]`: position and reference heading (GPS compass).

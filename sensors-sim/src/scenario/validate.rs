@@ -5,9 +5,39 @@ use ssgc_config::check::{
     working_and_measurement_rates, Check,
 };
 
-use super::{FilterMode, Scenario, COEFFICIENT_NAMES};
+use super::{FilterMode, ImuGrade, Scenario, COEFFICIENT_NAMES};
 
 impl Scenario {
+    /// `[imu]`'s strapdown keys: only with `grade` `mems` or `fog`; σ ≥ 0, times > 0.
+    fn validate_imu(&self) -> Check {
+        let imu = &self.imu;
+        let given = imu.grade == ImuGrade::Given;
+        if given && imu.lever_arm_m.is_some() {
+            return Err(invalid(
+                "imu.lever_arm_m",
+                "needs imu.grade = \"mems\" or \"fog\"".to_string(),
+            ));
+        }
+        if let Some(l) = imu.lever_arm_m {
+            all_finite("imu.lever_arm_m", &l)?;
+        }
+        for (key, value) in imu.overrides() {
+            let Some(value) = value else { continue };
+            if given {
+                return Err(invalid(
+                    key,
+                    "needs imu.grade = \"mems\" or \"fog\"".to_string(),
+                ));
+            }
+            if key.ends_with("_time_s") {
+                positive(key, value)?;
+            } else {
+                non_negative(key, value)?;
+            }
+        }
+        Ok(())
+    }
+
     /// The range and consistency checks of the module table.
     pub(super) fn validate(&self) -> Check {
         let t = &self.time;
@@ -76,6 +106,7 @@ impl Scenario {
             self.imu.roll_pitch_noise_arcsec,
         )?;
         non_negative("imu.accel_noise_mps2", self.imu.accel_noise_mps2)?;
+        self.validate_imu()?;
 
         let a = &self.aiding;
         non_negative("aiding.position_noise_m", a.position_noise_m)?;
