@@ -167,6 +167,7 @@ struct Summary {
     steps: u64,
     aiding: u64,
     truth: u64,
+    imu: u64,
     simulated_s: f64,
     wall: Duration,
     stopped: bool,
@@ -192,9 +193,9 @@ impl Summary {
             Speed::Max => String::new(),
         };
         info!(
-            "{end}: published {} steps ({} aiding, {} truth), {:.1} s simulated in {wall_s:.3} s, \
-             speed-up {speed_up:.1}{timing}",
-            self.steps, self.aiding, self.truth, self.simulated_s
+            "{end}: published {} steps ({} aiding, {} truth, {} imu), {:.1} s simulated in \
+             {wall_s:.3} s, speed-up {speed_up:.1}{timing}",
+            self.steps, self.aiding, self.truth, self.imu, self.simulated_s
         );
     }
 }
@@ -227,6 +228,7 @@ fn run(
         steps: 0,
         aiding: 0,
         truth: 0,
+        imu: 0,
         simulated_s: 0.0,
         wall: Duration::ZERO,
         stopped: false,
@@ -293,6 +295,7 @@ fn run(
         .as_ref()
         .map_or(nmea.as_ref().map_or(0, |n| n.epochs), |a| a.published());
     summary.truth = bus.truth.published();
+    summary.imu = bus.imu.as_ref().map_or(0, |c| c.published());
     summary.stopped = STOP.load(Ordering::Relaxed);
     if summary.stopped {
         info!("stop requested (SIGINT/SIGTERM)");
