@@ -27,7 +27,7 @@ use iceoryx2::service::static_config::messaging_pattern::MessagingPattern;
 use iceoryx2::waitset::WaitSetRunResult;
 use ssgc_recorder::{Compression, Kind, Recorded, RecordingError, RecordingWriter};
 
-const USAGE: &str = "usage: ssgc-record --out FILE.mcap [--duration-s S] [--services esg,aiding,truth,attitude,status] [--compression zstd|lz4|none]";
+const USAGE: &str = "usage: ssgc-record --out FILE.mcap [--duration-s S] [--services esg,imu,aiding,truth,attitude,status] [--compression zstd|lz4|none]";
 /// How often new services are looked for (without `--services`).
 const DISCOVERY_INTERVAL: Duration = Duration::from_millis(500);
 /// How often the current chunk is closed: at most this much is lost to a SIGKILL.

@@ -1,4 +1,4 @@
-//! `ssgc-replay FILE.mcap [--speed 1|N|max] [--services esg,aiding,truth]`: publishes the
+//! `ssgc-replay FILE.mcap [--speed 1|N|max] [--services esg,aiding,imu,truth]`: publishes the
 //! recorded inputs on the bus as `ssgc-sim` does (`docs/recording.md`).
 //!
 //! Same services and QoS (through `bus-schema`), the same lossless sending
@@ -34,7 +34,7 @@ use sensors_sim::pacing::Pacer;
 use ssgc_recorder::{Kind, Recorded, Recording, RecordingError};
 
 const USAGE: &str =
-    "usage: ssgc-replay FILE.mcap [--speed 1|N|max] [--services esg,aiding[,truth]]";
+    "usage: ssgc-replay FILE.mcap [--speed 1|N|max] [--services esg,aiding[,imu,truth]]";
 /// How long `--speed max` waits for the consumers to subscribe (as the simulator).
 const SUBSCRIBER_WAIT: Duration = Duration::from_secs(30);
 /// ESG samples between two checks that the lockstep consumers are still there.
