@@ -16,7 +16,7 @@
 //! changing one key never changes the numbers of another; the IMU has streams of its own, so
 //! `given` and the other sensors keep theirs.
 
-use esg_model::earth::{radii_of_curvature, G0, OMEGA_EARTH, RAD_S_PER_DEG_H};
+use esg_model::earth::{radii_of_curvature, wrap_pi, G0, OMEGA_EARTH, RAD_S_PER_DEG_H};
 use esg_model::frames::ry;
 use nalgebra::{Matrix3, Vector3};
 use rand::Rng;
@@ -175,6 +175,12 @@ pub struct Kinematics {
     pub rate: Vector3<f64>,
     /// f^c of the centre (V2 without the lever arm), m/s².
     pub specific_force: Vector3<f64>,
+    /// The course, rad: its rate is a step at each turn's start and end.
+    pub course: f64,
+    /// The body-axis direction the course rate turns about, `−Ry(γ)^T Rx(θ)^T e_z`.
+    pub course_axis: Vector3<f64>,
+    /// The course rate, rad/s.
+    pub course_rate: f64,
 }
 
 /// ω^c_hc of the attitude and its rates (V1): `γ̇ e_y + Ry(γ)^T [θ̇ e_x + Rx(θ)^T (−K̇ e_z)]`.
@@ -224,16 +230,23 @@ pub fn kinematics(motion: &MotionProfile, t_s: f64, position: &Position) -> Kine
     let g = normal_gravity(position.lat, position.height);
     let specific_force =
         specific_force_body_with_gravity(&c_c_h, g, position, &attitude, &velocity).v;
+    let (st, ct) = attitude.pitch.sin_cos();
+    let course_axis = ry(attitude.roll).transpose() * Vector3::new(0.0, -st, -ct);
     Kinematics {
         t_s,
         rate,
         specific_force,
+        course: attitude.course,
+        course_axis,
+        course_rate: attitude.course_rate,
     }
 }
 
 /// The true increments (V3) over (start, end] of length `dt` (the exact working period, not a
-/// difference of the rounded instants) at the lever arm `l` (body axes): Simpson's rule on ω and
-/// on f^c + ω × (ω × l), and the tangential term exactly, `(ω(end) − ω(start)) × l`.
+/// difference of the rounded instants) at the lever arm `l` (body axes): Simpson's rule on ω
+/// without its course-rate part and on f^c + ω × (ω × l); the course-rate part, a step at each
+/// turn's start and end, as the course change about the mid-period axis; the tangential term
+/// exactly, `(ω(end) − ω(start)) × l`.
 pub fn true_increments(
     start: &Kinematics,
     mid: &Kinematics,
@@ -244,7 +257,10 @@ pub fn true_increments(
     let simpson =
         |a: Vector3<f64>, b: Vector3<f64>, c: Vector3<f64>| (a + b * 4.0 + c) * (dt / 6.0);
     let centripetal = |k: &Kinematics| k.rate.cross(&k.rate.cross(lever_arm));
-    let delta_theta = simpson(start.rate, mid.rate, end.rate);
+    let smooth = |k: &Kinematics| k.rate - k.course_axis * k.course_rate;
+    let course_change = wrap_pi(end.course - start.course);
+    let delta_theta =
+        simpson(smooth(start), smooth(mid), smooth(end)) + mid.course_axis * course_change;
     let delta_v = simpson(
         start.specific_force + centripetal(start),
         mid.specific_force + centripetal(mid),

@@ -255,6 +255,31 @@ fn the_lever_arm_adds_the_rollings_tangential_acceleration() {
 }
 
 #[test]
+fn a_turn_off_the_step_grid_is_integrated_exactly() {
+    // 30° at 1°/s from 36.00468 s (not a working instant): the course rate is a step inside a
+    // period at both ends. Level and still otherwise: body z is up, ω_z = Ω sin φ − K̇.
+    let motion = "heading_deg = 0\n[[motion.turns]]\nat_h = 0.0100013\nto_heading_deg = 30\n\
+        rate_deg_s = 1";
+    let sc = scenario(&format!("grade = \"fog\"\n{NO_ERRORS}"), Some(motion));
+    let mut sum = 0.0;
+    let mut lat = 0.0;
+    let mut t_end = 0.0;
+    for step in Simulator::new(&sc).take(8000) {
+        lat = step.truth.lat;
+        t_end = step.truth.t_s;
+        if let Some(imu) = step.imu {
+            sum += imu.true_delta_theta.z;
+        }
+    }
+    let expected = OMEGA_EARTH * lat.sin() * t_end - 30f64.to_radians();
+    assert!(
+        (sum - expected).abs() < 1e-12,
+        "Σ Δθ_z {sum} vs {expected} ({:e})",
+        sum - expected
+    );
+}
+
+#[test]
 fn the_draws_are_reproducible_from_the_seed() {
     let sc = scenario("grade = \"mems\"\nlever_arm_m = [1, 2, 5]", None);
     let run = |sc: &Scenario| -> Vec<_> { Simulator::new(sc).take(300).map(|s| s.imu).collect() };
