@@ -39,7 +39,7 @@ pub const SCENARIO_ATTACHMENT: &str = "scenario.toml";
 /// Attachment: [`RunIdentity`] as JSON.
 pub const IDENTITY_ATTACHMENT: &str = "run.json";
 /// The topics an experiment records over the bus.
-pub const RECORDED_SERVICES: &str = "esg,aiding,truth,attitude,status";
+pub const RECORDED_SERVICES: &str = "esg,imu,aiding,truth,attitude,status";
 /// Topics that must arrive complete (the recorder reports `missed 0`).
 const LOSSLESS: [&str; 4] = ["ssgc/esg", "ssgc/aiding", "ssgc/truth", "ssgc/attitude"];
 /// How long the recorder may take to finish its file after SIGINT.
@@ -461,7 +461,7 @@ pub fn census(
                 }
             }
             Recorded::Attitude(_) => c.attitude += 1,
-            Recorded::Status(_) => {}
+            Recorded::Imu(_) | Recorded::Status(_) => {}
         }
         Ok(())
     })?;

@@ -20,14 +20,14 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use bus_schema::ports::OpenError;
-use sensors_sim::scenario::{Scenario, ScenarioError};
+use sensors_sim::scenario::{ImuGrade, Scenario, ScenarioError};
 use sensors_sim::simulator::{SimStep, Simulator};
 use tracing::{debug, info, warn};
 
 use crate::cli::{Cli, ParseOutcome, Speed, TimeJump};
 use crate::publish::{Bus, PublishError};
 use sensors_sim::pacing::{Lateness, Pacer};
-use sensors_sim::payloads::{aiding_sample, esg_sample, truth_sample};
+use sensors_sim::payloads::{aiding_sample, esg_sample, imu_sample, truth_sample};
 use sensors_sim::truth_file::{TruthFile, TruthFileError};
 
 /// The node name on the bus.
@@ -167,6 +167,7 @@ struct Summary {
     steps: u64,
     aiding: u64,
     truth: u64,
+    imu: u64,
     simulated_s: f64,
     wall: Duration,
     stopped: bool,
@@ -192,9 +193,9 @@ impl Summary {
             Speed::Max => String::new(),
         };
         info!(
-            "{end}: published {} steps ({} aiding, {} truth), {:.1} s simulated in {wall_s:.3} s, \
-             speed-up {speed_up:.1}{timing}",
-            self.steps, self.aiding, self.truth, self.simulated_s
+            "{end}: published {} steps ({} aiding, {} truth, {} imu), {:.1} s simulated in \
+             {wall_s:.3} s, speed-up {speed_up:.1}{timing}",
+            self.steps, self.aiding, self.truth, self.imu, self.simulated_s
         );
     }
 }
@@ -204,7 +205,8 @@ fn run(
     scenario: &Scenario,
     mut truth_file: Option<&mut TruthFile>,
 ) -> Result<Summary, RunError> {
-    let mut bus = Bus::open(NODE_NAME, &STOP, cli.aiding_to.is_none())?;
+    let with_imu = scenario.imu.grade != ImuGrade::Given;
+    let mut bus = Bus::open(NODE_NAME, &STOP, cli.aiding_to.is_none(), with_imu)?;
     let mut nmea = cli.aiding_to.map(NmeaAiding::open).transpose()?;
     if STOP.load(Ordering::Relaxed) {
         warn!("a stop signal arrived during start-up");
@@ -226,6 +228,7 @@ fn run(
         steps: 0,
         aiding: 0,
         truth: 0,
+        imu: 0,
         simulated_s: 0.0,
         wall: Duration::ZERO,
         stopped: false,
@@ -292,6 +295,7 @@ fn run(
         .as_ref()
         .map_or(nmea.as_ref().map_or(0, |n| n.epochs), |a| a.published());
     summary.truth = bus.truth.published();
+    summary.imu = bus.imu.as_ref().map_or(0, |c| c.published());
     summary.stopped = STOP.load(Ordering::Relaxed);
     if summary.stopped {
         info!("stop requested (SIGINT/SIGTERM)");
@@ -409,8 +413,8 @@ enum StepError {
     TruthFile(TruthFileError),
 }
 
-/// Publishes one step: the aiding first (so a consumer that drains aiding before each ESG
-/// sample sees it), then the ESG sample, then the truth and its CSV row. Returns the
+/// Publishes one step: the aiding and the IMU increments first (so a consumer that drains them
+/// before each ESG sample sees them), then the ESG sample, then the truth and its CSV row. Returns the
 /// `publish_mono_ns` of the ESG sample.
 fn publish_step(
     bus: &mut Bus,
@@ -428,6 +432,11 @@ fn publish_step(
             (None, Some(nmea)) => nmea.send(&aiding_sample(aiding)),
             (None, None) => {}
         }
+    }
+    if let (Some(channel), Some(imu)) = (bus.imu.as_mut(), &step.imu) {
+        channel
+            .publish(imu_sample(imu))
+            .map_err(StepError::Publish)?;
     }
     let published_ns = bus
         .esg

@@ -75,7 +75,8 @@ pub fn run(
                     }));
                 }
             }
-            Recorded::Truth(_) | Recorded::Attitude(_) | Recorded::Status(_) => {}
+            Recorded::Imu(_) | Recorded::Truth(_) | Recorded::Attitude(_) | Recorded::Status(_) => {
+            }
         }
         Ok(())
     });

@@ -17,7 +17,8 @@ use std::time::{Duration, Instant};
 
 use bus_schema::ports::{self, OpenError, PubSubService};
 use bus_schema::{
-    utc_now_ns, AidingSample, AttitudeSolution, EsgSample, StatusSample, Topic, TruthSample,
+    utc_now_ns, AidingSample, AttitudeSolution, EsgSample, ImuSample, StatusSample, Topic,
+    TruthSample,
 };
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::subscriber::Subscriber;
@@ -26,7 +27,7 @@ use iceoryx2::service::static_config::messaging_pattern::MessagingPattern;
 use iceoryx2::waitset::WaitSetRunResult;
 use ssgc_recorder::{Compression, Kind, Recorded, RecordingError, RecordingWriter};
 
-const USAGE: &str = "usage: ssgc-record --out FILE.mcap [--duration-s S] [--services esg,aiding,truth,attitude,status] [--compression zstd|lz4|none] [--attach FILE]...";
+const USAGE: &str = "usage: ssgc-record --out FILE.mcap [--duration-s S] [--services esg,imu,aiding,truth,attitude,status] [--compression zstd|lz4|none] [--attach FILE]...";
 /// How often new services are looked for (without `--services`).
 const DISCOVERY_INTERVAL: Duration = Duration::from_millis(500);
 /// How often the current chunk is closed: at most this much is lost to a SIGKILL.
@@ -182,7 +183,7 @@ macro_rules! recordable {
         }
     )*};
 }
-recordable!(EsgSample => Esg, AidingSample => Aiding, TruthSample => Truth,
+recordable!(EsgSample => Esg, ImuSample => Imu, AidingSample => Aiding, TruthSample => Truth,
     AttitudeSolution => Attitude, StatusSample => Status);
 
 /// One recorded service: its subscriber and counts (the listener lives apart, see [`Taps`]).
@@ -255,6 +256,7 @@ fn open_kind(
 ) -> Result<(Box<dyn Tap>, Listener<ipc::Service>), OpenError> {
     match kind {
         Kind::Esg => open_tap::<EsgSample>(node, create),
+        Kind::Imu => open_tap::<ImuSample>(node, create),
         Kind::Aiding => open_tap::<AidingSample>(node, create),
         Kind::Truth => open_tap::<TruthSample>(node, create),
         Kind::Attitude => open_tap::<AttitudeSolution>(node, create),

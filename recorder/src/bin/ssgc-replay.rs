@@ -1,4 +1,4 @@
-//! `ssgc-replay FILE.mcap [--speed 1|N|max] [--services esg,aiding,truth]`: publishes the
+//! `ssgc-replay FILE.mcap [--speed 1|N|max] [--services esg,aiding,imu,truth]`: publishes the
 //! recorded inputs on the bus as `ssgc-sim` does (`docs/recording.md`).
 //!
 //! Same services and QoS (through `bus-schema`), the same lossless sending
@@ -24,7 +24,7 @@ use std::time::{Duration, Instant};
 
 use bus_schema::lockstep::{self, SendLosslessError};
 use bus_schema::ports::{self, OpenError, PubSubService};
-use bus_schema::{monotonic_ns, qos, AidingSample, EsgSample, Topic, TruthSample};
+use bus_schema::{monotonic_ns, qos, AidingSample, EsgSample, ImuSample, Topic, TruthSample};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::{BackpressureAction, BackpressureInfo};
@@ -34,7 +34,7 @@ use sensors_sim::pacing::Pacer;
 use ssgc_recorder::{Kind, Recorded, Recording, RecordingError};
 
 const USAGE: &str =
-    "usage: ssgc-replay FILE.mcap [--speed 1|N|max] [--services esg,aiding[,truth]]";
+    "usage: ssgc-replay FILE.mcap [--speed 1|N|max] [--services esg,aiding[,imu,truth]]";
 /// How long `--speed max` waits for the consumers to subscribe (as the simulator).
 const SUBSCRIBER_WAIT: Duration = Duration::from_secs(30);
 /// ESG samples between two checks that the lockstep consumers are still there.
@@ -284,6 +284,9 @@ fn run(cli: &Cli) -> Result<(), RunError> {
     let mut aiding = want(Kind::Aiding)
         .then(|| Outlet::<AidingSample>::open(&node))
         .transpose()?;
+    let mut imu = want(Kind::Imu)
+        .then(|| Outlet::<ImuSample>::open(&node))
+        .transpose()?;
     let mut truth = want(Kind::Truth)
         .then(|| Outlet::<TruthSample>::open(&node))
         .transpose()?;
@@ -346,14 +349,19 @@ fn run(cli: &Cli) -> Result<(), RunError> {
                     &pacer,
                     first_t_ns,
                     &mut last_t_ns,
-                    (&mut esg, &mut aiding, &mut truth),
+                    (&mut esg, &mut aiding, &mut imu, &mut truth),
                 )?;
             }
         }
         Ok(())
     });
     decoding?;
-    report(started, first_t_ns, last_t_ns, &esg, &aiding, &truth);
+    report(
+        started,
+        first_t_ns,
+        last_t_ns,
+        (&esg, &aiding, &imu, &truth),
+    );
     Ok(())
 }
 
@@ -361,6 +369,7 @@ fn run(cli: &Cli) -> Result<(), RunError> {
 type Outlets<'a> = (
     &'a mut Option<Outlet<EsgSample>>,
     &'a mut Option<Outlet<AidingSample>>,
+    &'a mut Option<Outlet<ImuSample>>,
     &'a mut Option<Outlet<TruthSample>>,
 );
 
@@ -371,12 +380,13 @@ fn publish_one(
     pacer: &Option<Pacer>,
     first_t_ns: u64,
     last_t_ns: &mut u64,
-    (esg, aiding, truth): Outlets<'_>,
+    (esg, aiding, imu, truth): Outlets<'_>,
 ) -> Result<(), RunError> {
     let t_ns = sample.t_ns();
     let selected = match *sample {
         Recorded::Esg(_) => esg.is_some(),
         Recorded::Aiding(_) => aiding.is_some(),
+        Recorded::Imu(_) => imu.is_some(),
         Recorded::Truth(_) => truth.is_some(),
         _ => false,
     };
@@ -398,6 +408,10 @@ fn publish_one(
             o.publish(s)
         }),
         Recorded::Aiding(mut s) => aiding.as_mut().map(|o| {
+            s.publish_mono_ns = monotonic_ns();
+            o.publish(s)
+        }),
+        Recorded::Imu(mut s) => imu.as_mut().map(|o| {
             s.publish_mono_ns = monotonic_ns();
             o.publish(s)
         }),
@@ -431,9 +445,12 @@ fn report(
     started: Instant,
     first_t_ns: u64,
     last_t_ns: u64,
-    esg: &Option<Outlet<EsgSample>>,
-    aiding: &Option<Outlet<AidingSample>>,
-    truth: &Option<Outlet<TruthSample>>,
+    (esg, aiding, imu, truth): (
+        &Option<Outlet<EsgSample>>,
+        &Option<Outlet<AidingSample>>,
+        &Option<Outlet<ImuSample>>,
+        &Option<Outlet<TruthSample>>,
+    ),
 ) {
     let wall = started.elapsed().as_secs_f64();
     let simulated = last_t_ns.saturating_sub(first_t_ns) as f64 * 1e-9;
@@ -443,6 +460,9 @@ fn report(
     }
     if let Some(o) = &aiding {
         parts.push(format!("{} aiding", o.sent));
+    }
+    if let Some(o) = &imu {
+        parts.push(format!("{} imu", o.sent));
     }
     if let Some(o) = &truth {
         parts.push(format!("{} truth", o.sent));
