@@ -28,7 +28,7 @@ use core::time::Duration;
 use std::time::Instant;
 
 use iceoryx2::port::publisher::Publisher;
-use iceoryx2::port::SendError;
+use iceoryx2::port::{BackpressureAction, BackpressureInfo, SendError};
 use iceoryx2::prelude::*;
 
 use crate::ports::PubSubService;
@@ -36,6 +36,25 @@ use crate::qos::Topic;
 
 /// Pause between two attempts while a subscriber completes its connection.
 const RETRY_PAUSE: Duration = Duration::from_micros(100);
+
+/// How long a lossless publisher sleeps per retry while a subscriber's buffer is full.
+///
+/// iceoryx2's own wait between retries is a `sched_yield` (about 10 000 of them before it
+/// sleeps): a producer faster than its consumer would spin on a core for the whole run. A full
+/// buffer holds [`crate::qos::ESG`]'s 1 024 samples, milliseconds of the consumer's work, so a
+/// sleep of this length (plus a VM's oversleep) still finds samples queued when it ends.
+pub const FULL_BUFFER_PAUSE: Duration = Duration::from_micros(100);
+
+/// The back-pressure handler of the lossless publishers: while the stall timeout has not
+/// passed and no `stop` is asked for, sleep [`FULL_BUFFER_PAUSE`] and retry; then give up
+/// (`send()` fails with `UnableToDeliver`).
+pub fn on_full_buffer(info: &BackpressureInfo, stop: bool) -> BackpressureAction {
+    if info.elapsed_time >= crate::qos::LOCKSTEP_STALL_TIMEOUT || stop {
+        return BackpressureAction::DiscardDataAndFail;
+    }
+    std::thread::sleep(FULL_BUFFER_PAUSE);
+    BackpressureAction::Retry
+}
 
 /// Why [`send_lossless`] failed.
 #[derive(Debug, Clone, thiserror::Error)]

@@ -31,7 +31,7 @@ use iceoryx2::port::notifier::{Notifier, NotifierCreateError};
 use iceoryx2::port::publisher::{Publisher, PublisherCreateError};
 use iceoryx2::port::server::Server;
 use iceoryx2::port::subscriber::{Subscriber, SubscriberCreateError};
-use iceoryx2::port::{BackpressureAction, BackpressureInfo};
+use iceoryx2::port::BackpressureInfo;
 use iceoryx2::prelude::*;
 use iceoryx2::service::builder::event::EventOpenOrCreateError;
 use iceoryx2::service::builder::publish_subscribe::{
@@ -453,11 +453,7 @@ pub fn publisher<S: Service, T: Topic>(
         .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered);
     if !T::QOS.safe_overflow {
         builder = builder.set_backpressure_handler(|info: &BackpressureInfo| {
-            if info.elapsed_time < qos::LOCKSTEP_STALL_TIMEOUT {
-                BackpressureAction::Retry
-            } else {
-                BackpressureAction::DiscardDataAndFail
-            }
+            crate::lockstep::on_full_buffer(info, false)
         });
     }
     builder

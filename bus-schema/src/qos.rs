@@ -10,9 +10,9 @@
 //!
 //! **Lossless topics** (`ssgc/esg`, `ssgc/aiding`, `ssgc/truth`): no safe overflow, and
 //! publishers use `BackpressureStrategy::RetryUntilDelivered`: when a connected subscriber's
-//! buffer is full, `send()` blocks inside the publisher (about 10 000 yields, then sleeps of
-//! 100 µs, then of 10 ms) until that subscriber takes a sample, so `--speed max` runs in
-//! lockstep. Consequences: every subscriber of these topics must drain them, or it stalls the
+//! buffer is full, `send()` blocks inside the publisher (sleeps of
+//! [`crate::lockstep::FULL_BUFFER_PAUSE`], the handler of [`crate::ports::publisher`]) until
+//! that subscriber takes a sample, so `--speed max` runs in lockstep. Consequences: every subscriber of these topics must drain them, or it stalls the
 //! simulator; after [`LOCKSTEP_STALL_TIMEOUT`] `send()` gives up with
 //! `SendError::UnableToDeliver` instead of hanging (a consumer that died looks connected until
 //! its node is cleaned up). A sample sent while no subscriber exists reaches nobody, and a
@@ -126,8 +126,10 @@ const fn latest(service: &'static str, event: &'static str, max: usize, own: usi
     }
 }
 
-/// `ssgc/esg`: lossless, 64 samples (0.64 s at 100 Hz) of slack before the simulator waits.
-pub const ESG: PubSubQos = lossless(ESG_SERVICE, ESG_EVENT, 64);
+/// `ssgc/esg`: lossless, 1 024 samples (10.24 s at 100 Hz) of slack before the simulator
+/// waits; in lockstep a milliseconds-long queue, so that the producer sleeps while it is full
+/// ([`crate::lockstep::FULL_BUFFER_PAUSE`]) and the consumer never finds it empty meanwhile.
+pub const ESG: PubSubQos = lossless(ESG_SERVICE, ESG_EVENT, 1024);
 /// `ssgc/aiding`: lossless.
 pub const AIDING: PubSubQos = lossless(AIDING_SERVICE, AIDING_EVENT, 16);
 /// `ssgc/truth`: lossless.

@@ -75,10 +75,10 @@ fn a_subscriber_older_than_the_publisher_drops_beyond_its_buffer_until_it_connec
     let service = ports::open_as::<_, EsgSample>(&node, &name("half_open", "esg"))?;
     let subscriber = ports::subscriber(&service)?;
     let publisher = ports::publisher(&service)?; // after the subscriber
-    let reached: Vec<usize> = (0..100)
+    let buffer = bus_schema::qos::ESG.subscriber_buffer_size;
+    let reached: Vec<usize> = (0..buffer as u64 + 36)
         .map(|seq| publisher.send_copy(esg(seq)))
         .collect::<Result<_, _>>()?;
-    let buffer = bus_schema::qos::ESG.subscriber_buffer_size;
     assert!(reached[..buffer].iter().all(|n| *n == 1));
     assert!(
         reached[buffer..].iter().all(|n| *n == 0),
@@ -95,7 +95,7 @@ fn a_subscriber_older_than_the_publisher_drops_beyond_its_buffer_until_it_connec
 #[test]
 fn send_lossless_waits_for_a_late_connecting_slow_subscriber(
 ) -> Result<(), Box<dyn std::error::Error>> {
-    const N: u64 = 300; // well beyond the 64-sample buffer
+    const N: u64 = 3 * bus_schema::qos::ESG.subscriber_buffer_size as u64; // well beyond the buffer
     let service_name = name("lossless", "esg");
     let node = ports::node("lossless-consumer")?;
     let service = ports::open_as::<_, EsgSample>(&node, &service_name)?;

@@ -21,7 +21,7 @@ use bus_schema::ports::{self, OpenError, PubSubService};
 use bus_schema::{monotonic_ns, qos, AidingSample, EsgSample, Topic, TruthSample, ValidationError};
 use iceoryx2::port::notifier::{Notifier, NotifierNotifyError};
 use iceoryx2::port::publisher::Publisher;
-use iceoryx2::port::{BackpressureAction, BackpressureInfo, SendError};
+use iceoryx2::port::{BackpressureInfo, SendError};
 use iceoryx2::prelude::*;
 
 /// Why a sample could not be published.
@@ -176,11 +176,7 @@ fn lossless_publisher<T: Topic>(
         .publisher_builder()
         .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
         .set_backpressure_handler(move |info: &BackpressureInfo| {
-            if info.elapsed_time < qos::LOCKSTEP_STALL_TIMEOUT && !stop.load(Ordering::Relaxed) {
-                BackpressureAction::Retry
-            } else {
-                BackpressureAction::DiscardDataAndFail
-            }
+            lockstep::on_full_buffer(info, stop.load(Ordering::Relaxed))
         })
         .create()
         .map_err(|source| ports::publisher_error(service, source))

@@ -1,6 +1,6 @@
 //! The bus around the [`Pipeline`], the same whatever the wait strategy. One cycle:
 //!
-//! 1. while an ESG sample is available: take it, drain `ssgc/aiding` into the pipeline, then
+//! 1. while an ESG sample is available (at most [`MAX_BATCH`]): take it, drain `ssgc/aiding` into the pipeline, then
 //!    give it the ESG sample; its attitude is published, its estimate row written, its
 //!    checkpoint saved;
 //! 2. a reported ESG deadline → the pipeline's `ESG_STALE` attitude during an outage; a
@@ -57,7 +57,14 @@ pub struct Processor {
     /// The publishers `ssgc/esg` and `ssgc/aiding` are taken from (one producer per stream).
     esg_origin: OriginLock,
     aiding_origin: OriginLock,
+    /// The last [`Processor::poll_inputs`] stopped at [`MAX_BATCH`]: samples may be waiting.
+    backlog: bool,
 }
+
+/// ESG samples one [`Processor::poll_inputs`] takes at most, so that a producer that keeps the
+/// queue full (lockstep) still leaves the loop its control requests, status, signals and
+/// housekeeping between batches (256 steps: well under a millisecond).
+pub const MAX_BATCH: u64 = 256;
 
 /// What the pipeline's results go to besides the bus.
 struct Outputs {
@@ -109,6 +116,7 @@ impl Processor {
             },
             esg_origin: OriginLock::default(),
             aiding_origin: OriginLock::default(),
+            backlog: false,
         }
     }
 
@@ -170,11 +178,16 @@ impl Processor {
         Ok(taken)
     }
 
-    /// Processes every available ESG sample, each after draining the aiding; returns how
-    /// many ESG samples were taken.
+    /// Processes the available ESG samples, at most [`MAX_BATCH`], each after draining the
+    /// aiding; returns how many ESG samples were taken.
     pub fn poll_inputs(&mut self, bus: &Bus) -> Result<u64, BusError> {
         let mut taken = 0;
+        self.backlog = false;
         loop {
+            if taken == MAX_BATCH {
+                self.backlog = true;
+                return Ok(taken);
+            }
             let received = bus.esg.receive().map_err(|source| BusError::Receive {
                 service: bus_schema::qos::ESG_SERVICE,
                 source,
@@ -203,6 +216,12 @@ impl Processor {
                 .pipeline
                 .esg(&esg, origin.value(), monotonic_ns(), &mut sink)?;
         }
+    }
+
+    /// Whether the last [`Processor::poll_inputs`] left samples (it stopped at [`MAX_BATCH`]):
+    /// the next wait should not sleep, as their notification may have been drained already.
+    pub fn backlogged(&self) -> bool {
+        self.backlog
     }
 
     /// For clock-driven strategies: which deadlines are due at `now_ns`.

@@ -4,7 +4,9 @@
 //!
 //! The WaitSet holds: `attach_deadline(ssgc/esg/event, esg_deadline)`,
 //! `attach_deadline(ssgc/aiding/event, aiding_deadline)`, `attach_notification(ssgc/control/event)`
-//! and `attach_interval(status period)`. Listeners are drained with `try_wait`. iceoryx2's
+//! and `attach_interval(status period)`. Listeners are drained with `try_wait`. After a cycle
+//! cut at [`crate::shell::processor::MAX_BATCH`] samples the WaitSet is only polled (zero
+//! timeout): the rest of the queue may already have had its notification drained. iceoryx2's
 //! WaitSet allocates a `Vec` per wake-up (its own, not ours) and reports a pending
 //! SIGINT/SIGTERM as `TerminationRequest`.
 
@@ -22,7 +24,11 @@ use crate::shell::wait::{status_period, LoopError, Stop};
 pub fn run(bus: &Bus, processor: &mut Processor) -> Result<Stop, LoopError> {
     let config = processor.config().clone();
     with_waiter(bus, &config, |waiter| loop {
-        let (wake, stop) = waiter.wait(Duration::MAX)?;
+        let timeout = match processor.backlogged() {
+            true => Duration::ZERO,
+            false => Duration::MAX,
+        };
+        let (wake, stop) = waiter.wait(timeout)?;
         processor.cycle(bus, wake)?;
         if let Some(stop) = stop {
             return Ok(stop);

@@ -113,9 +113,9 @@ pub fn run(bus: &Bus, processor: &mut Processor) -> Result<Stop, LoopError> {
                     core::hint::spin_loop();
                 }
             }
-            let timeout = match polled {
-                0 => Duration::from_nanos(period),
-                _ => Duration::ZERO,
+            let timeout = match polled == 0 && !processor.backlogged() {
+                true => Duration::from_nanos(period),
+                false => Duration::ZERO,
             };
             let (wake, stop) = waiter.wait(timeout)?;
             let taken = processor.cycle(bus, wake)?;
