@@ -103,7 +103,9 @@ impl<T: Outgoing> Channel<T> {
         })
     }
 
-    /// Numbers, stamps, validates, sends (lossless) and notifies; returns the stamp.
+    /// Numbers, stamps, validates, sends (lossless) and notifies; returns the stamp. With no
+    /// subscriber registered the sample would reach nobody (no history on these topics): it is
+    /// numbered but neither sent nor notified (`ssgc/truth` in `ssgc experiment`, every step).
     pub fn publish(&mut self, mut value: T) -> Result<u64, PublishError> {
         let publish_mono_ns = monotonic_ns();
         value.stamp(self.next_seq, publish_mono_ns);
@@ -112,6 +114,10 @@ impl<T: Outgoing> Channel<T> {
             seq: self.next_seq,
             source,
         })?;
+        if T::QOS.history_size == 0 && self.subscribers() == 0 {
+            self.next_seq += 1;
+            return Ok(publish_mono_ns);
+        }
         lockstep::send_lossless(
             &self.publisher,
             &self.service,
