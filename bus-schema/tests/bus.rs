@@ -315,7 +315,7 @@ fn open_existing_reports_a_missing_service() -> Result<(), Box<dyn std::error::E
 #[test]
 fn a_connected_lossless_publisher_blocks_until_the_subscriber_reads(
 ) -> Result<(), Box<dyn std::error::Error>> {
-    const N: u64 = 300;
+    const N: u64 = 3 * bus_schema::qos::ESG.subscriber_buffer_size as u64; // beyond the buffer
     let service_name = name("blocking", "esg");
     let (ready_tx, ready_rx) = std::sync::mpsc::channel::<()>();
     let (done_tx, done_rx) = std::sync::mpsc::channel::<()>();
