@@ -23,7 +23,7 @@ use bus_schema::{
 };
 use iceoryx2::port::notifier::{Notifier, NotifierNotifyError};
 use iceoryx2::port::publisher::Publisher;
-use iceoryx2::port::{BackpressureAction, BackpressureInfo, SendError};
+use iceoryx2::port::{BackpressureInfo, SendError};
 use iceoryx2::prelude::*;
 
 /// Why a sample could not be published.
@@ -105,7 +105,9 @@ impl<T: Outgoing> Channel<T> {
         })
     }
 
-    /// Numbers, stamps, validates, sends (lossless) and notifies; returns the stamp.
+    /// Numbers, stamps, validates, sends (lossless) and notifies; returns the stamp. With no
+    /// subscriber registered the sample would reach nobody (no history on these topics): it is
+    /// numbered but neither sent nor notified (`ssgc/truth` in `ssgc experiment`, every step).
     pub fn publish(&mut self, mut value: T) -> Result<u64, PublishError> {
         let publish_mono_ns = monotonic_ns();
         value.stamp(self.next_seq, publish_mono_ns);
@@ -114,6 +116,10 @@ impl<T: Outgoing> Channel<T> {
             seq: self.next_seq,
             source,
         })?;
+        if T::QOS.history_size == 0 && self.subscribers() == 0 {
+            self.next_seq += 1;
+            return Ok(publish_mono_ns);
+        }
         lockstep::send_lossless(
             &self.publisher,
             &self.service,
@@ -178,11 +184,7 @@ fn lossless_publisher<T: Topic>(
         .publisher_builder()
         .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
         .set_backpressure_handler(move |info: &BackpressureInfo| {
-            if info.elapsed_time < qos::LOCKSTEP_STALL_TIMEOUT && !stop.load(Ordering::Relaxed) {
-                BackpressureAction::Retry
-            } else {
-                BackpressureAction::DiscardDataAndFail
-            }
+            lockstep::on_full_buffer(info, stop.load(Ordering::Relaxed))
         })
         .create()
         .map_err(|source| ports::publisher_error(service, source))
