@@ -538,6 +538,8 @@ impl Iterator for Entries<'_> {
 }
 
 /// One message read: decoded (a wanted topic) or only looked at.
+// Moved out at once, never stored: boxing the decoded entry would allocate per message.
+#[allow(clippy::large_enum_variant)]
 enum Read {
     Decoded(Entry),
     /// Topic and `publish_time` (the sample's `t_ns`) of a message not decoded.
@@ -551,13 +553,11 @@ impl Iterator for Headers<'_> {
     type Item = Result<(Kind, u64), RecordingError>;
 
     fn next(&mut self) -> Option<Self::Item> {
-        loop {
-            match self.0.next_message()? {
-                Ok(Read::Skipped(kind, t_ns)) => return Some(Ok((kind, t_ns))),
-                Ok(Read::Decoded(e)) => return Some(Ok((e.sample.kind(), e.sample.t_ns()))),
-                Err(e) => return Some(Err(e)),
-            }
-        }
+        Some(match self.0.next_message()? {
+            Ok(Read::Skipped(kind, t_ns)) => Ok((kind, t_ns)),
+            Ok(Read::Decoded(e)) => Ok((e.sample.kind(), e.sample.t_ns())),
+            Err(e) => Err(e),
+        })
     }
 }
 

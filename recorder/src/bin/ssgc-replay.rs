@@ -440,17 +440,20 @@ fn publish_one(
     Ok(())
 }
 
+/// The outlets of one replay, looked at for their counts.
+type Counted<'a> = (
+    &'a Option<Outlet<EsgSample>>,
+    &'a Option<Outlet<AidingSample>>,
+    &'a Option<Outlet<ImuSample>>,
+    &'a Option<Outlet<TruthSample>>,
+);
+
 /// The last line: what was replayed, how fast.
 fn report(
     started: Instant,
     first_t_ns: u64,
     last_t_ns: u64,
-    (esg, aiding, imu, truth): (
-        &Option<Outlet<EsgSample>>,
-        &Option<Outlet<AidingSample>>,
-        &Option<Outlet<ImuSample>>,
-        &Option<Outlet<TruthSample>>,
-    ),
+    (esg, aiding, imu, truth): Counted<'_>,
 ) {
     let wall = started.elapsed().as_secs_f64();
     let simulated = last_t_ns.saturating_sub(first_t_ns) as f64 * 1e-9;
