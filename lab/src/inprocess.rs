@@ -171,12 +171,7 @@ impl RecordTap {
             let name = file
                 .file_name()
                 .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
-            let media = if name.ends_with(".json") {
-                "application/json"
-            } else {
-                "application/toml"
-            };
-            writer.attach(&name, media, &data, 0)?;
+            writer.attach(&name, &data, 0)?;
         }
         Ok(RecordTap {
             writer,

@@ -296,14 +296,15 @@ impl RecordingWriter {
     }
 
     /// Attaches a file (MCAP attachment record, e.g. the scenario a run was made from, so that
-    /// [`Recording::attachment`] finds it again), stamped `time_ns`.
-    pub fn attach(
-        &mut self,
-        name: &str,
-        media_type: &str,
-        data: &[u8],
-        time_ns: u64,
-    ) -> Result<(), RecordingError> {
+    /// [`Recording::attachment`] finds it again), stamped `time_ns`; its media type from the
+    /// extension of `name`.
+    pub fn attach(&mut self, name: &str, data: &[u8], time_ns: u64) -> Result<(), RecordingError> {
+        let media_type = match name.rsplit_once('.').map(|(_, e)| e) {
+            Some("toml") => "application/toml",
+            Some("json") => "application/json",
+            Some("csv") => "text/csv",
+            _ => "application/octet-stream",
+        };
         let attachment = mcap::Attachment {
             log_time: time_ns,
             create_time: time_ns,

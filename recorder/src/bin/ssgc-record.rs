@@ -381,7 +381,7 @@ fn run(cli: &Cli, mut stop: bool) -> Result<(), RunError> {
     let node = ports::node("ssgc-record")?;
     let mut writer = RecordingWriter::create(&cli.out, cli.compression, "ssgc-record")?;
     for (name, data) in &cli.attach {
-        writer.attach(name, media_type(name), data, utc_now_ns())?;
+        writer.attach(name, data, utc_now_ns())?;
     }
     let (tx, rx) = mpsc::channel();
     let writing = spawn_writer(writer, rx);
@@ -470,7 +470,7 @@ fn run(cli: &Cli, mut stop: bool) -> Result<(), RunError> {
                 let _ = l.try_wait(|_| {});
             }
             let mut batch = Vec::new();
-            drain_all(&mut taps.taps, &mut per_topic, &mut batch)?;
+            drain_all(&mut taps.taps, &mut per_topic, &mut batch, false)?;
             let small = batch.len() < SMALL_DRAIN;
             window_samples += batch.len();
             if window_start.elapsed() >= RATE_WINDOW {
@@ -499,7 +499,7 @@ fn run(cli: &Cli, mut stop: bool) -> Result<(), RunError> {
     // Whatever arrived meanwhile.
     if !failed {
         let mut batch = Vec::new();
-        drain_all(&mut taps.taps, &mut per_topic, &mut batch)?;
+        drain_all(&mut taps.taps, &mut per_topic, &mut batch, true)?;
         let _ = tx.send(ToWriter::Batch(batch));
     }
     drop(tx);
@@ -540,13 +540,25 @@ fn drain_all(
     taps: &mut [Box<dyn Tap>],
     per_topic: &mut Vec<Vec<(u64, Recorded)>>,
     batch: &mut Vec<(u64, Recorded)>,
+    flush: bool,
 ) -> Result<(), RunError> {
     per_topic.resize_with(taps.len(), Vec::new);
     let mut order: Vec<usize> = (0..taps.len()).collect();
     order.sort_by_key(|&i| (taps[i].kind() != Kind::Esg, taps[i].kind()));
-    for i in order {
+    for &i in &order {
         taps[i].drain(&mut per_topic[i]).map_err(RunError::Bus)?;
     }
+    // Samples later than the last ESG sample taken wait for the next drain: the other topics
+    // are read after ESG, so they may already hold a step whose ESG sample is still unread.
+    let esg = order
+        .first()
+        .copied()
+        .filter(|&i| taps[i].kind() == Kind::Esg);
+    // A drain without ESG (the producer idle or gone) holds nothing back.
+    let limit = match esg {
+        Some(i) if !flush => per_topic[i].last().map_or(u64::MAX, |(_, s)| s.t_ns()),
+        _ => u64::MAX,
+    };
     let mut heads = vec![0usize; per_topic.len()];
     loop {
         let next = (0..per_topic.len())
@@ -556,23 +568,16 @@ fn drain_all(
                 (s.t_ns(), s.kind())
             });
         let Some(i) = next else { break };
+        if per_topic[i][heads[i]].1.t_ns() > limit {
+            break;
+        }
         batch.push(per_topic[i][heads[i]]);
         heads[i] += 1;
     }
-    for list in per_topic.iter_mut() {
-        list.clear();
+    for (list, taken) in per_topic.iter_mut().zip(heads) {
+        list.drain(..taken);
     }
     Ok(())
-}
-
-/// The media type of an attached file, from its extension.
-fn media_type(name: &str) -> &'static str {
-    match name.rsplit_once('.').map(|(_, e)| e) {
-        Some("toml") => "application/toml",
-        Some("json") => "application/json",
-        Some("csv") => "text/csv",
-        _ => "application/octet-stream",
-    }
 }
 
 /// User and system CPU time of this process so far (both threads), s.
