@@ -55,6 +55,47 @@ pub struct AidingInput {
     pub position: Option<Position>,
     /// Heading aid.
     pub heading: HeadingAid,
+    /// Velocity over ground of the centre of the motion, when valid (the vertical filter's
+    /// measurement, docs/vertical.md §4).
+    #[serde(default)]
+    pub velocity: Option<GroundVelocity>,
+}
+
+/// Velocity over ground, m/s, geographic axes.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct GroundVelocity {
+    /// North component, m/s.
+    pub north: f64,
+    /// East component, m/s.
+    pub east: f64,
+}
+
+/// One working-rate IMU sample: the increments over (t_ns − interval_ns, t_ns] in the IMU's
+/// sensor axes, taken as body axes (the misalignment is not known to the service;
+/// docs/vertical.md §1, §3).
+#[derive(Debug, Clone, Copy)]
+pub struct ImuInput {
+    /// Time of validity: the end of the interval, UTC ns since the Unix epoch.
+    pub t_ns: u64,
+    /// Length of the interval, ns (> 0).
+    pub interval_ns: u64,
+    /// Angle increment Δθ, rad.
+    pub delta_theta: Vec3<Body>,
+    /// Velocity increment Δv, m/s.
+    pub delta_v: Vec3<Body>,
+}
+
+/// The place vertical used by a working step: roll and pitch with their 1σ, rad.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct VerticalSolution {
+    /// Roll γ, rad.
+    pub roll: f64,
+    /// Pitch θ, rad.
+    pub pitch: f64,
+    /// 1σ of roll, rad.
+    pub sigma_roll: f64,
+    /// 1σ of pitch, rad.
+    pub sigma_pitch: f64,
 }
 
 /// A geodetic position with its 1σ.

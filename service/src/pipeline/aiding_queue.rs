@@ -12,7 +12,7 @@
 //! use ssgc_service::core::inputs::{AidingInput, HeadingAid};
 //! use ssgc_service::pipeline::aiding_queue::AidingQueue;
 //!
-//! let aid = |t_ns| AidingInput { t_ns, position: None, heading: HeadingAid::None };
+//! let aid = |t_ns| AidingInput { t_ns, position: None, heading: HeadingAid::None, velocity: None };
 //! let mut queue = AidingQueue::default();
 //! assert!(queue.push(aid(100)).is_none());
 //! assert!(queue.push(aid(200)).is_none());
@@ -98,6 +98,7 @@ mod tests {
             t_ns,
             position: None,
             heading: HeadingAid::None,
+            velocity: None,
         }
     }
 

@@ -18,10 +18,10 @@
 //! assert_eq!(input.heading, HeadingAid::Reference { heading: 0.5, sigma: 1e-3 });
 //! ```
 
-use bus_schema::{AidingSample, EsgSample};
+use bus_schema::{AidingSample, EsgSample, ImuSample};
 use esg_model::frames::Vec3;
 
-use crate::core::inputs::{AidingInput, EsgInput, HeadingAid, Position};
+use crate::core::inputs::{AidingInput, EsgInput, GroundVelocity, HeadingAid, ImuInput, Position};
 
 /// The core's input of an ESG sample.
 pub fn esg_input(s: &EsgSample) -> EsgInput {
@@ -59,10 +59,27 @@ pub fn aiding_input(s: &AidingSample) -> AidingInput {
     } else {
         HeadingAid::None
     };
+    let velocity = s
+        .has(AidingSample::VELOCITY_VALID)
+        .then_some(GroundVelocity {
+            north: s.velocity_north_mps,
+            east: s.velocity_east_mps,
+        });
     AidingInput {
         t_ns: s.t_ns,
         position,
         heading,
+        velocity,
+    }
+}
+
+/// The core's input of an IMU sample.
+pub fn imu_input(s: &ImuSample) -> ImuInput {
+    ImuInput {
+        t_ns: s.t_ns,
+        interval_ns: s.interval_ns,
+        delta_theta: Vec3::from_array(s.delta_theta_rad),
+        delta_v: Vec3::from_array(s.delta_v_mps),
     }
 }
 
