@@ -289,7 +289,7 @@ fn replay(
     std::fs::create_dir_all(out).map_err(output)?;
     let recorded = ssgc_recorder::Recording::open(file).map_err(RecordingRunError::from)?;
     let inputs = recording::replay_inputs(&recorded, scenario_path, out)?;
-    let census = recording::census(&recorded, Some(&out.join("truth.csv")), false)?;
+    let census = recording::census(&recorded, Some(&out.join("truth.csv")))?;
     let facts = if in_process {
         let config = ServiceConfig::load(&inputs.config)?;
         let calibration = Calibration::load(&inputs.calibration)?;
@@ -422,7 +422,7 @@ pub fn run_recording_analysis(file: &Path, out: &Path) -> Result<u8, ExperimentE
     })?;
     let recorded = ssgc_recorder::Recording::open(file).map_err(RecordingRunError::from)?;
     let truth_csv = out.join("truth.csv");
-    let census = recording::census(&recorded, Some(&truth_csv), false)?;
+    let census = recording::census(&recorded, Some(&truth_csv))?;
     let attitude_csv = out.join("attitude.csv");
     recording::write_attitude_csv(&recorded, &attitude_csv, census.first_esg_t_ns)?;
     let identity = recording::identity_of(&recorded)?;

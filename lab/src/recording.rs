@@ -22,7 +22,7 @@ use iceoryx2::prelude::*;
 use sensors_sim::scenario::Scenario;
 use sensors_sim::truth_csv::TRUTH_CSV_COLUMNS;
 use sensors_sim::truth_file::T_NS_COLUMN;
-use ssgc_recorder::{Kind, Recorded, Recording, RecordingError};
+use ssgc_recorder::{Kind, Message, Recorded, Recording, RecordingError};
 
 use crate::children::{locate, stop_all, Child, Stopped};
 use crate::launch::{self, LaunchError};
@@ -429,42 +429,46 @@ pub fn for_each_entry(
     Ok(None)
 }
 
-/// Counts the samples of `recording` (the attitude only with `attitude`: decoding it costs
-/// as much as the inputs) and writes its truth to `truth` (truth.csv's columns, t_s from the
-/// first ESG sample) if it holds any and `truth` is given.
-pub fn census(
-    recording: &Recording,
-    truth: Option<&Path>,
-    attitude: bool,
-) -> Result<Census, RecordingRunError> {
+/// Counts the samples of `recording` from the messages' headers (no decoding) and writes its
+/// truth, the one topic decoded, to `truth` (truth.csv's columns, t_s from the first ESG
+/// sample) if it holds any and `truth` is given. A torn end stops the pass with a warning.
+pub fn census(recording: &Recording, truth: Option<&Path>) -> Result<Census, RecordingRunError> {
     let mut c = Census::default();
     let mut truths = Vec::new();
-    let kinds: &[Kind] = if attitude {
-        &[Kind::Esg, Kind::Aiding, Kind::Truth, Kind::Attitude]
-    } else {
-        &[Kind::Esg, Kind::Aiding, Kind::Truth]
-    };
-    c.truncated_after = for_each_entry(recording, kinds, |sample| {
-        match sample {
-            Recorded::Esg(s) => {
+    let decoded: &[Kind] = if truth.is_some() { &[Kind::Truth] } else { &[] };
+    for message in recording.messages(decoded) {
+        let (kind, t_ns) = match message {
+            Ok(Message::Skipped(kind, t_ns)) => (kind, t_ns),
+            Ok(Message::Decoded(e)) => {
+                if let Recorded::Truth(t) = e.sample {
+                    truths.push(t);
+                }
+                (e.sample.kind(), e.sample.t_ns())
+            }
+            Err(RecordingError::Truncated { path, messages }) => {
+                tracing::warn!(
+                    "{}: truncated after {messages} complete messages; using those",
+                    path.display()
+                );
+                c.truncated_after = Some(messages);
+                break;
+            }
+            Err(e) => return Err(e.into()),
+        };
+        match kind {
+            Kind::Esg => {
                 if c.esg == 0 {
-                    c.first_esg_t_ns = s.t_ns;
+                    c.first_esg_t_ns = t_ns;
                 }
                 c.esg += 1;
-                c.last_esg_t_ns = s.t_ns;
+                c.last_esg_t_ns = t_ns;
             }
-            Recorded::Aiding(_) => c.aiding += 1,
-            Recorded::Truth(t) => {
-                c.truth += 1;
-                if truth.is_some() {
-                    truths.push(*t);
-                }
-            }
-            Recorded::Attitude(_) => c.attitude += 1,
-            Recorded::Imu(_) | Recorded::Status(_) => {}
+            Kind::Aiding => c.aiding += 1,
+            Kind::Truth => c.truth += 1,
+            Kind::Attitude => c.attitude += 1,
+            Kind::Imu | Kind::Status => {}
         }
-        Ok(())
-    })?;
+    }
     if c.esg == 0 {
         return Err(RecordingRunError::NoEsg {
             path: recording.path().to_path_buf(),

@@ -450,6 +450,12 @@ impl Recording {
         Headers(self.entries_of(&[]))
     }
 
+    /// Every message in file order: those of the topics `kinds` decoded, the others as their
+    /// topic and `t_ns` only (one pass for counts of everything and samples of a few topics).
+    pub fn messages(&self, kinds: &[Kind]) -> Messages<'_> {
+        Messages(self.entries_of(kinds))
+    }
+
     /// [`Recording::entries`] of the topics `kinds` only: the messages of the others are
     /// checked for their channel but not decoded (a replay of the inputs skips the attitude and
     /// status, half of a recording's messages).
@@ -485,7 +491,7 @@ pub struct Entries<'a> {
 }
 
 impl Entries<'_> {
-    fn failed(&mut self, e: RecordingError) -> Option<Result<Read, RecordingError>> {
+    fn failed(&mut self, e: RecordingError) -> Option<Result<Message, RecordingError>> {
         self.done = true;
         Some(Err(e))
     }
@@ -530,8 +536,8 @@ impl Iterator for Entries<'_> {
     fn next(&mut self) -> Option<Self::Item> {
         loop {
             match self.next_message()? {
-                Ok(Read::Decoded(entry)) => return Some(Ok(entry)),
-                Ok(Read::Skipped(..)) => continue,
+                Ok(Message::Decoded(entry)) => return Some(Ok(entry)),
+                Ok(Message::Skipped(..)) => continue,
                 Err(e) => return Some(Err(e)),
             }
         }
@@ -541,10 +547,22 @@ impl Iterator for Entries<'_> {
 /// One message read: decoded (a wanted topic) or only looked at.
 // Moved out at once, never stored: boxing the decoded entry would allocate per message.
 #[allow(clippy::large_enum_variant)]
-enum Read {
+pub enum Message {
+    /// A message of a wanted topic, decoded.
     Decoded(Entry),
     /// Topic and `publish_time` (the sample's `t_ns`) of a message not decoded.
     Skipped(Kind, u64),
+}
+
+/// Iterator of [`Recording::messages`].
+pub struct Messages<'a>(Entries<'a>);
+
+impl Iterator for Messages<'_> {
+    type Item = Result<Message, RecordingError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        self.0.next_message()
+    }
 }
 
 /// Iterator of [`Recording::headers`]: topic and `t_ns` of every message, not decoded.
@@ -555,8 +573,8 @@ impl Iterator for Headers<'_> {
 
     fn next(&mut self) -> Option<Self::Item> {
         Some(match self.0.next_message()? {
-            Ok(Read::Skipped(kind, t_ns)) => Ok((kind, t_ns)),
-            Ok(Read::Decoded(e)) => Ok((e.sample.kind(), e.sample.t_ns())),
+            Ok(Message::Skipped(kind, t_ns)) => Ok((kind, t_ns)),
+            Ok(Message::Decoded(e)) => Ok((e.sample.kind(), e.sample.t_ns())),
             Err(e) => Err(e),
         })
     }
@@ -564,7 +582,7 @@ impl Iterator for Headers<'_> {
 
 impl Entries<'_> {
     /// The next message, decoded if its topic is wanted; `None` at the end.
-    fn next_message(&mut self) -> Option<Result<Read, RecordingError>> {
+    fn next_message(&mut self) -> Option<Result<Message, RecordingError>> {
         if self.done {
             return None;
         }
@@ -615,7 +633,7 @@ impl Entries<'_> {
         };
         if !self.wanted.contains(&kind) {
             self.messages += 1;
-            return Some(Ok(Read::Skipped(kind, message.publish_time)));
+            return Some(Ok(Message::Skipped(kind, message.publish_time)));
         }
         let decoded = std::str::from_utf8(&message.data)
             .map_err(|e| DecodeError::Syntax(e.to_string()))
@@ -623,7 +641,7 @@ impl Entries<'_> {
         match decoded {
             Ok(sample) => {
                 self.messages += 1;
-                Some(Ok(Read::Decoded(Entry {
+                Some(Ok(Message::Decoded(Entry {
                     log_time_ns: message.log_time,
                     publish_time_ns: message.publish_time,
                     sample,

@@ -17,6 +17,10 @@
 //! assert_eq!(EsgSample::decode(&text).unwrap(), esg);
 //! ```
 
+use std::fmt;
+use std::marker::PhantomData;
+
+use serde::de::{self, DeserializeSeed, Deserializer, IgnoredAny, MapAccess, SeqAccess, Visitor};
 use serde::ser::{SerializeSeq, SerializeStruct};
 use serde::{Serialize, Serializer};
 use serde_json::{Map, Value};
@@ -56,8 +60,143 @@ pub trait Field: Sized {
     fn write<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error>;
     /// Reads the value; `Err` says what is wrong.
     fn read(v: &Value) -> Result<Self, String>;
+    /// Reads the value straight from the parser, with the rules of [`Field::read`].
+    fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Self, D::Error>;
     /// The JSON Schema of the value.
     fn schema() -> Value;
+}
+
+/// [`Field::deserialize`] as a seed.
+struct Typed<T>(PhantomData<T>);
+
+impl<'de, T: Field> DeserializeSeed<'de> for Typed<T> {
+    type Value = T;
+    fn deserialize<D: Deserializer<'de>>(self, d: D) -> Result<T, D::Error> {
+        T::deserialize(d)
+    }
+}
+
+/// An unsigned integer of at most `max`.
+struct Unsigned(u64, &'static str);
+
+impl Visitor<'_> for Unsigned {
+    type Value = u64;
+    fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+        f.write_str(self.1)
+    }
+    fn visit_u64<E: de::Error>(self, v: u64) -> Result<u64, E> {
+        if v <= self.0 {
+            Ok(v)
+        } else {
+            Err(E::invalid_value(de::Unexpected::Unsigned(v), &self))
+        }
+    }
+    fn visit_i64<E: de::Error>(self, v: i64) -> Result<u64, E> {
+        u64::try_from(v)
+            .map_err(|_| E::invalid_value(de::Unexpected::Signed(v), &self))
+            .and_then(|v| self.visit_u64(v))
+    }
+}
+
+/// A number, `null` (NaN) or `"Infinity"` / `"-Infinity"`.
+struct Float;
+
+impl Visitor<'_> for Float {
+    type Value = f64;
+    fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+        f.write_str("a number, null or ±Infinity")
+    }
+    fn visit_f64<E: de::Error>(self, v: f64) -> Result<f64, E> {
+        Ok(v)
+    }
+    fn visit_u64<E: de::Error>(self, v: u64) -> Result<f64, E> {
+        Ok(v as f64)
+    }
+    fn visit_i64<E: de::Error>(self, v: i64) -> Result<f64, E> {
+        Ok(v as f64)
+    }
+    fn visit_unit<E: de::Error>(self) -> Result<f64, E> {
+        Ok(f64::NAN)
+    }
+    fn visit_str<E: de::Error>(self, v: &str) -> Result<f64, E> {
+        match v {
+            "Infinity" => Ok(f64::INFINITY),
+            "-Infinity" => Ok(f64::NEG_INFINITY),
+            _ => Err(E::invalid_value(de::Unexpected::Str(v), &self)),
+        }
+    }
+}
+
+/// An array of exactly `N` elements.
+struct Array<T, const N: usize>(PhantomData<T>);
+
+impl<'de, T: Field + Copy + Default, const N: usize> Visitor<'de> for Array<T, N> {
+    type Value = [T; N];
+    fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+        write!(f, "an array of {N} elements")
+    }
+    fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<[T; N], A::Error> {
+        let mut out = [T::default(); N];
+        for (i, slot) in out.iter_mut().enumerate() {
+            *slot = seq
+                .next_element_seed(Typed::<T>(PhantomData))?
+                .ok_or_else(|| de::Error::custom(format!("{i} elements instead of {N}")))?;
+        }
+        if seq.next_element::<IgnoredAny>()?.is_some() {
+            return Err(de::Error::custom(format!("more than {N} elements")));
+        }
+        Ok(out)
+    }
+}
+
+/// `{"pid": …, "name": "…"}`.
+struct Source;
+
+impl<'de> Visitor<'de> for Source {
+    type Value = StreamSource;
+    fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+        f.write_str("an object with pid and name")
+    }
+    fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<StreamSource, A::Error> {
+        let (mut pid, mut name) = (None, None::<String>);
+        while let Some(key) = map.next_key::<String>()? {
+            match key.as_str() {
+                "pid" => pid = Some(map.next_value_seed(Typed::<u32>(PhantomData))?),
+                "name" => name = Some(map.next_value()?),
+                other => return Err(de::Error::unknown_field(other, &["pid", "name"])),
+            }
+        }
+        let pid = pid.ok_or_else(|| de::Error::missing_field("pid"))?;
+        let name = name.ok_or_else(|| de::Error::missing_field("name"))?;
+        if pid == 0 && name.is_empty() {
+            return Ok(StreamSource::default());
+        }
+        Ok(StreamSource::new(&name, pid))
+    }
+}
+
+/// A payload's field name, looked up in its list without allocating.
+struct Key(&'static [&'static str]);
+
+impl<'de> DeserializeSeed<'de> for Key {
+    type Value = Result<usize, String>;
+    fn deserialize<D: Deserializer<'de>>(self, d: D) -> Result<Self::Value, D::Error> {
+        d.deserialize_str(self)
+    }
+}
+
+impl Visitor<'_> for Key {
+    type Value = Result<usize, String>;
+    fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+        f.write_str("a field name")
+    }
+    fn visit_str<E: de::Error>(self, v: &str) -> Result<Self::Value, E> {
+        Ok(self
+            .0
+            .iter()
+            .position(|n| *n == v)
+            .ok_or_else(|| v.to_owned()))
+    }
 }
 
 impl Field for u64 {
@@ -67,6 +206,9 @@ impl Field for u64 {
     fn read(v: &Value) -> Result<Self, String> {
         v.as_u64()
             .ok_or_else(|| format!("{v} is not an unsigned 64-bit integer"))
+    }
+    fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        d.deserialize_u64(Unsigned(u64::MAX, "an unsigned 64-bit integer"))
     }
     fn schema() -> Value {
         serde_json::json!({"type": "integer", "minimum": 0})
@@ -81,6 +223,10 @@ impl Field for u32 {
         v.as_u64()
             .and_then(|n| u32::try_from(n).ok())
             .ok_or_else(|| format!("{v} is not an unsigned 32-bit integer"))
+    }
+    fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        d.deserialize_u64(Unsigned(u32::MAX.into(), "an unsigned 32-bit integer"))
+            .map(|v| v as u32)
     }
     fn schema() -> Value {
         serde_json::json!({"type": "integer", "minimum": 0, "maximum": u32::MAX})
@@ -107,6 +253,9 @@ impl Field for f64 {
             Value::String(s) if s == "-Infinity" => Ok(f64::NEG_INFINITY),
             other => Err(format!("{other} is not a number, null or ±Infinity")),
         }
+    }
+    fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        d.deserialize_any(Float)
     }
     fn schema() -> Value {
         serde_json::json!({
@@ -142,6 +291,9 @@ impl Field for StreamSource {
         }
         Ok(StreamSource::new(name, pid))
     }
+    fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        d.deserialize_map(Source)
+    }
     fn schema() -> Value {
         serde_json::json!({
             "type": "object",
@@ -152,7 +304,7 @@ impl Field for StreamSource {
     }
 }
 
-impl<T: Field, const N: usize> Field for [T; N] {
+impl<T: Field + Copy + Default, const N: usize> Field for [T; N] {
     fn write<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
         let mut seq = s.serialize_seq(Some(N))?;
         for x in self {
@@ -172,6 +324,9 @@ impl<T: Field, const N: usize> Field for [T; N] {
         values
             .try_into()
             .map_err(|_| format!("{} elements instead of {N}", items.len()))
+    }
+    fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        d.deserialize_tuple(N, Array::<T, N>(PhantomData))
     }
     fn schema() -> Value {
         serde_json::json!({"type": "array", "items": T::schema(), "minItems": N, "maxItems": N})
@@ -195,14 +350,28 @@ pub trait Payload: Sized {
     fn write_json<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error>;
     /// Reads the payload from a JSON object (strict).
     fn from_value(v: &Value) -> Result<Self, DecodeError>;
+    /// Reads the payload straight from the parser, with the rules of [`Payload::from_value`];
+    /// the first problem found is left in `problem`.
+    fn deserialize_typed<'de, D: Deserializer<'de>>(
+        d: D,
+        problem: &mut Option<DecodeError>,
+    ) -> Result<Self, D::Error>;
     /// The JSON Schema of the payload.
     fn json_schema() -> Value;
 
-    /// Decodes a JSON message.
+    /// Decodes a JSON message, without building a [`Value`] tree.
     fn decode(text: &str) -> Result<Self, DecodeError> {
-        let v: Value =
-            serde_json::from_str(text).map_err(|e| DecodeError::Syntax(e.to_string()))?;
-        Self::from_value(&v)
+        let mut problem = None;
+        let mut de = serde_json::Deserializer::from_str(text);
+        let value = Self::deserialize_typed(&mut de, &mut problem).and_then(|v| {
+            de.end()?;
+            Ok(v)
+        });
+        value.map_err(|e| match problem {
+            Some(p) => p,
+            None if e.classify() == serde_json::error::Category::Data => DecodeError::NotObject,
+            None => DecodeError::Syntax(e.to_string()),
+        })
     }
 }
 
@@ -259,6 +428,70 @@ macro_rules! payload {
                     return Err(DecodeError::Unknown(k.clone()));
                 }
                 Ok($ty { $($f: field::<$ft>(obj, stringify!($f))?,)* })
+            }
+
+            fn deserialize_typed<'de, D: Deserializer<'de>>(
+                d: D,
+                problem: &mut Option<DecodeError>,
+            ) -> Result<Self, D::Error> {
+                const NAMES: &[&str] = &[$(stringify!($f)),*];
+                struct V<'p>(&'p mut Option<DecodeError>);
+                impl<'de> Visitor<'de> for V<'_> {
+                    type Value = $ty;
+                    fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                        f.write_str("a JSON object")
+                    }
+                    #[allow(unused_assignments)]
+                    fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<$ty, A::Error> {
+                        $( let mut $f: Option<$ft> = None; )*
+                        while let Some(key) = map.next_key_seed(Key(NAMES))? {
+                            let index = match key {
+                                Ok(i) => i,
+                                Err(name) => {
+                                    let e = de::Error::custom(format!("unknown field {name:?}"));
+                                    *self.0 = Some(DecodeError::Unknown(name));
+                                    return Err(e);
+                                }
+                            };
+                            let mut i = 0usize;
+                            $(
+                                if index == i {
+                                    let v = map
+                                        .next_value_seed(Typed::<$ft>(PhantomData))
+                                        .map_err(|e| {
+                                            *self.0 = Some(DecodeError::Field {
+                                                field: stringify!($f),
+                                                problem: e.to_string(),
+                                            });
+                                            e
+                                        })?;
+                                    if $f.replace(v).is_some() {
+                                        *self.0 = Some(DecodeError::Field {
+                                            field: stringify!($f),
+                                            problem: "given twice".to_owned(),
+                                        });
+                                        return Err(de::Error::duplicate_field(stringify!($f)));
+                                    }
+                                }
+                                i += 1;
+                            )*
+                        }
+                        Ok($ty {
+                            $($f: match $f {
+                                Some(v) => v,
+                                None => {
+                                    *self.0 = Some(DecodeError::Missing(stringify!($f)));
+                                    return Err(de::Error::missing_field(stringify!($f)));
+                                }
+                            },)*
+                        })
+                    }
+                    fn visit_seq<A: SeqAccess<'de>>(self, _: A) -> Result<$ty, A::Error> {
+                        *self.0 = Some(DecodeError::NotObject);
+                        Err(de::Error::custom("not a JSON object"))
+                    }
+                }
+                d.deserialize_map(V(problem))
             }
 
             fn json_schema() -> Value {
@@ -473,6 +706,112 @@ mod tests {
             Err(DecodeError::Syntax(_))
         ));
         assert_eq!(EsgSample::decode("[1]"), Err(DecodeError::NotObject));
+    }
+
+    /// The decoding of a [`Value`] tree, the reference for the typed decoder.
+    fn via_value<T: Payload>(text: &str) -> Result<T, DecodeError> {
+        let v: Value =
+            serde_json::from_str(text).map_err(|e| DecodeError::Syntax(e.to_string()))?;
+        T::from_value(&v)
+    }
+
+    /// The same verdict: the same value (bit for bit through its JSON), or the same kind of
+    /// error naming the same field.
+    fn agree<T: Payload + std::fmt::Debug>(text: &str) {
+        let (typed, tree) = (T::decode(text), via_value::<T>(text));
+        match (&typed, &tree) {
+            (Ok(a), Ok(b)) => assert_eq!(encode(a).unwrap(), encode(b).unwrap(), "{text}"),
+            (Err(DecodeError::Syntax(_)), Err(DecodeError::Syntax(_))) => {}
+            (
+                Err(DecodeError::Field { field: a, .. }),
+                Err(DecodeError::Field { field: b, .. }),
+            ) => {
+                assert_eq!(a, b, "{text}")
+            }
+            (Err(a), Err(b)) => assert_eq!(a, b, "{text}"),
+            _ => panic!("{text}: typed {typed:?}, tree {tree:?}"),
+        }
+    }
+
+    /// Corrupted forms of a message: each field dropped, renamed, of the wrong type.
+    fn mutations(text: &str) -> Vec<String> {
+        let v: Value = serde_json::from_str(text).unwrap();
+        let obj = v.as_object().unwrap();
+        let mut out = vec![
+            text.to_owned(),
+            "[1]".to_owned(),
+            "1".to_owned(),
+            "\"x\"".to_owned(),
+            "{".to_owned(),
+            String::new(),
+            format!("{text} 1"),
+            text.replacen('{', "{\"extra\":1,", 1),
+        ];
+        for (k, value) in obj {
+            let mut without = obj.clone();
+            without.remove(k);
+            out.push(Value::Object(without).to_string());
+            for bad in [
+                serde_json::json!(-1),
+                serde_json::json!(1.5),
+                serde_json::json!("Infinity"),
+                serde_json::json!("inf"),
+                serde_json::json!(null),
+                serde_json::json!(true),
+                serde_json::json!([1.0, 2.0]),
+                serde_json::json!([1.0, 2.0, 3.0, 4.0]),
+                serde_json::json!(4_294_967_296_u64),
+                serde_json::json!({"pid": 1}),
+            ] {
+                let mut changed = obj.clone();
+                changed.insert(k.clone(), bad);
+                out.push(Value::Object(changed).to_string());
+            }
+            if let Value::Array(items) = value {
+                let mut changed = obj.clone();
+                changed.insert(k.clone(), Value::Array(items[1..].to_vec()));
+                out.push(Value::Object(changed).to_string());
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn the_typed_decoder_agrees_with_the_value_decoder() {
+        let mut values = hard_values(7);
+        let mut f = || values.next().unwrap();
+        let esg = EsgSample {
+            h1_pickoff: [f(), f(), f()],
+            roll_rad: f64::NAN,
+            pitch_rad: f64::NEG_INFINITY,
+            ..EsgSample::default()
+        };
+        for text in mutations(&encode(&esg).unwrap()) {
+            agree::<EsgSample>(&text);
+        }
+        let truth = TruthSample {
+            coefficients_deg_h: core::array::from_fn(|_| f()),
+            ..TruthSample::default()
+        };
+        for text in mutations(&encode(&truth).unwrap()) {
+            agree::<TruthSample>(&text);
+        }
+        let status = StatusSample {
+            esg_source: StreamSource::new("ssgc-sim", 42),
+            ..StatusSample::default()
+        };
+        for text in mutations(&encode(&status).unwrap()) {
+            agree::<StatusSample>(&text);
+        }
+        for text in mutations(&encode(&AidingSample::default()).unwrap()) {
+            agree::<AidingSample>(&text);
+        }
+        for text in mutations(&encode(&ImuSample::default()).unwrap()) {
+            agree::<ImuSample>(&text);
+        }
+        for text in mutations(&encode(&AttitudeSolution::default()).unwrap()) {
+            agree::<AttitudeSolution>(&text);
+        }
     }
 
     #[test]

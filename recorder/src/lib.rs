@@ -16,5 +16,8 @@ pub mod import;
 pub mod json;
 pub mod topics;
 
-pub use file::{Compression, Entry, Headers, Recorded, Recording, RecordingError, RecordingWriter};
+pub use file::{
+    Compression, Entry, Headers, Message, Messages, Recorded, Recording, RecordingError,
+    RecordingWriter,
+};
 pub use topics::Kind;

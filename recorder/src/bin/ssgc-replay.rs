@@ -27,7 +27,7 @@ use bus_schema::ports::{self, OpenError, PubSubService};
 use bus_schema::{monotonic_ns, qos, AidingSample, EsgSample, ImuSample, Topic, TruthSample};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
-use iceoryx2::port::{BackpressureAction, BackpressureInfo};
+use iceoryx2::port::BackpressureInfo;
 use iceoryx2::prelude::*;
 use iceoryx2_bb_posix::signal::SignalHandler;
 use sensors_sim::pacing::Pacer;
@@ -170,16 +170,13 @@ struct Outlet<T: Topic> {
 impl<T: Topic> Outlet<T> {
     fn open(node: &Node<ipc::Service>) -> Result<Self, OpenError> {
         let service = ports::open::<_, T>(node)?;
-        // As the simulator's: RetryUntilDelivered, given up at the stall timeout or a stop.
+        // As the simulator's: RetryUntilDelivered with a sleep per retry (not iceoryx2's
+        // yielding spin), given up at the stall timeout or a stop.
         let publisher = service
             .publisher_builder()
             .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
             .set_backpressure_handler(|info: &BackpressureInfo| {
-                if info.elapsed_time < qos::LOCKSTEP_STALL_TIMEOUT && !stopping() {
-                    BackpressureAction::Retry
-                } else {
-                    BackpressureAction::DiscardDataAndFail
-                }
+                lockstep::on_full_buffer(info, stopping())
             })
             .create()
             .map_err(|source| OpenError::Publisher {
