@@ -117,22 +117,62 @@ fn extremes(chunk: &[(f64, f64)]) -> impl Iterator<Item = (f64, f64)> {
     pair.into_iter().take(if lo == hi { 1 } else { 2 })
 }
 
+/// The finite points of `(x, y)`, with one `(x, NaN)` where a run of non-finite y between
+/// finite ones was left out: the curve is broken there, not joined across.
 fn finite_points(x: &[f64], y: &[f64]) -> Points {
-    x.iter()
-        .zip(y)
-        .filter(|(a, b)| a.is_finite() && b.is_finite())
-        .map(|(a, b)| (*a, *b))
-        .collect()
+    let mut out: Points = Vec::with_capacity(x.len());
+    let mut gap = false;
+    for (&a, &b) in x.iter().zip(y) {
+        if !a.is_finite() {
+            continue;
+        }
+        if b.is_finite() {
+            if gap && !out.is_empty() {
+                out.push((a, f64::NAN));
+            }
+            gap = false;
+            out.push((a, b));
+        } else {
+            gap = true;
+        }
+    }
+    out
+}
+
+/// `points` reduced piece by piece (between the gap markers of [`finite_points`]), each to
+/// its share of `max_points`.
+fn reduce_pieces(
+    points: Points,
+    max_points: usize,
+    reduce: impl Fn(&[(f64, f64)], usize) -> Points,
+) -> Points {
+    if points.len() <= 2 * max_points {
+        return points;
+    }
+    let total = points.len();
+    let mut out = Vec::with_capacity(2 * max_points + 16);
+    for piece in points.split(|p| p.1.is_nan()) {
+        if piece.is_empty() {
+            continue;
+        }
+        if !out.is_empty() {
+            out.push((piece[0].0, f64::NAN));
+        }
+        let share = (max_points * piece.len()).div_ceil(total).max(1);
+        out.extend(reduce(piece, share));
+    }
+    out
 }
 
 /// `(x, y)` reduced to the min and max of `max_points` equal buckets (finite values only).
 pub fn envelope(x: &[f64], y: &[f64], max_points: usize) -> Points {
-    let points = finite_points(x, y);
-    if points.len() <= 2 * max_points {
-        return points;
-    }
-    let per_bucket = points.len().div_ceil(max_points);
-    points.chunks(per_bucket).flat_map(extremes).collect()
+    reduce_pieces(finite_points(x, y), max_points, |piece, n| {
+        if piece.len() <= 2 * n {
+            return piece.to_vec();
+        }
+        let per_bucket = piece.len().div_ceil(n);
+        piece.chunks(per_bucket).flat_map(extremes).collect()
+    })
 }
 
 /// As [`envelope`] for a log time axis: buckets of equal width in ln x, rows with x ≤ 0 left
@@ -153,9 +193,16 @@ pub fn envelope_log(x: &[f64], y: &[f64], max_points: usize) -> Points {
         (last.0.ln() - first.0.ln()) / max_points as f64,
     );
     let bucket = |p: &(f64, f64)| (((p.0.ln() - l0) / width) as usize).min(max_points - 1);
+    // A gap marker is a bucket of its own, so that the break survives the reduction.
     points
-        .chunk_by(|a, b| bucket(a) == bucket(b))
-        .flat_map(extremes)
+        .chunk_by(|a, b| bucket(a) == bucket(b) && a.1.is_nan() == b.1.is_nan())
+        .flat_map(|chunk| -> Points {
+            if chunk[0].1.is_nan() {
+                vec![chunk[0]]
+            } else {
+                extremes(chunk).collect()
+            }
+        })
         .collect()
 }
 
@@ -169,6 +216,16 @@ pub fn clip(points: &[(f64, f64)], y0: f64, y1: f64) -> Vec<Points> {
     }
     for w in points.windows(2) {
         let (p, q) = (w[0], w[1]);
+        if p.1.is_nan() || q.1.is_nan() {
+            // A gap marker: the curve breaks here.
+            if !current.is_empty() {
+                pieces.push(std::mem::take(&mut current));
+            }
+            if inside(&q) {
+                current.push(q);
+            }
+            continue;
+        }
         let dy = q.1 - p.1;
         // Parameters of the segment p + s (q − p) where it is inside, s in [0, 1].
         let (mut s0, mut s1) = (0.0_f64, 1.0_f64);
@@ -632,7 +689,27 @@ pub fn draw_figures(joined: &Joined, dir: &Path) -> Result<Vec<PathBuf>, PlotErr
             _ => format!("time since the start of {segment}"),
         };
         let t_s: Vec<f64> = x.iter().map(|h| h * 3600.0).collect();
-        let mean = trailing_mean(&t_s, &y, MEAN_WINDOW_S);
+        // Degraded rows (HEADING_DEGRADED: not VALID, σ of tens of degrees) are left out of the
+        // curves, the mean and the scale; the title says how many.
+        let degraded: Vec<bool> = rows.iter().map(|&i| joined.degraded[i]).collect();
+        let valid: Vec<usize> = (0..rows.len()).filter(|&k| !degraded[k]).collect();
+        let valid_mean = trailing_mean(
+            &valid.iter().map(|&k| t_s[k]).collect::<Vec<_>>(),
+            &valid.iter().map(|&k| y[k]).collect::<Vec<_>>(),
+            MEAN_WINDOW_S,
+        );
+        let mut mean = vec![f64::NAN; rows.len()];
+        for (&k, m) in valid.iter().zip(valid_mean) {
+            mean[k] = m;
+        }
+        let hide = |v: Vec<f64>| -> Vec<f64> {
+            v.into_iter()
+                .zip(&degraded)
+                .map(|(v, &d)| if d { f64::NAN } else { v })
+                .collect()
+        };
+        let (y, s3) = (hide(y), hide(s3));
+        let degraded_share = 1.0 - valid.len() as f64 / rows.len().max(1) as f64;
         let heading = Panel {
             y_label: "heading error, arcmin".to_owned(),
             unit: "arcmin",
@@ -642,7 +719,13 @@ pub fn draw_figures(joined: &Joined, dir: &Path) -> Result<Vec<PathBuf>, PlotErr
             three_sigma: Some(s3),
             smoothed: Some(("10-min mean", mean.clone())),
         };
-        let title = format!("Fig. 3d: heading error ({segment})");
+        let mut title = format!("Fig. 3d: heading error ({segment})");
+        if degraded_share > 0.0 {
+            title += &format!(
+                ", VALID rows ({:.1} % degraded, not drawn)",
+                100.0 * degraded_share
+            );
+        }
         draw("fig3d.png", &title, &x_label, vec![heading])?;
         if x.last().is_some_and(|&end| end > 40.0) {
             let from = x.partition_point(|&t| t < 40.0);
@@ -698,6 +781,36 @@ mod tests {
         assert!((1..60).all(|k| e.contains(&(x[k], y[k]))));
         assert!(e.contains(&(x[150_000], 40.0)));
         assert!(e.windows(2).all(|w| w[0].0 < w[1].0));
+    }
+
+    #[test]
+    fn a_run_of_missing_values_breaks_the_curve() {
+        let x: Vec<f64> = (0..10).map(f64::from).collect();
+        let mut y: Vec<f64> = x.iter().map(|v| v * 0.1).collect();
+        y[4] = f64::NAN;
+        y[5] = f64::NAN;
+        let points = finite_points(&x, &y);
+        assert_eq!(points.len(), 9, "8 values and one marker");
+        assert!(points[4].1.is_nan() && points[4].0 == 6.0);
+        let pieces = clip(&points, -1.0, 2.0);
+        assert_eq!(pieces.len(), 2);
+        assert_eq!(pieces[0].last().unwrap().0, 3.0);
+        assert_eq!(pieces[1][0].0, 6.0);
+        // Reduced, the break stays and both sides keep their extremes.
+        let long_x: Vec<f64> = (0..100_000).map(f64::from).collect();
+        let mut long_y: Vec<f64> = long_x.iter().map(|v| (v * 0.01).sin()).collect();
+        long_y[50_000..60_000].fill(f64::NAN);
+        for reduced in [
+            envelope(&long_x, &long_y, 500),
+            envelope_log(&long_x, &long_y, 500),
+        ] {
+            let breaks = reduced.iter().filter(|p| p.1.is_nan()).count();
+            assert_eq!(breaks, 1);
+            assert!(reduced.len() < 3_000);
+            assert_eq!(clip(&reduced, -2.0, 2.0).len(), 2);
+        }
+        // Leading missing values leave no marker.
+        assert!(!finite_points(&[0.0, 1.0], &[f64::NAN, 1.0])[0].1.is_nan());
     }
 
     #[test]
