@@ -82,6 +82,28 @@ fn export_file_load_export_is_bit_for_bit_and_continues_identically() {
 }
 
 #[test]
+fn a_checkpoint_between_two_evaluations_of_f_continues_identically() {
+    // 120.07 s: F was evaluated 7 steps ago and is held; the held interval is state.
+    let (mut original, mut sim) = running_core(120.07);
+    let state = original.export_state();
+    assert!(state.covariance.held_s > 0.0, "{}", state.covariance.held_s);
+    let mut restored = Estimator::from_state(HarmonicDriftModel, state).unwrap();
+    for _ in 0..1500 {
+        let step = sim.next().unwrap();
+        let (a, b) = (
+            common::feed(&mut original, &step).unwrap(),
+            common::feed(&mut restored, &step).unwrap(),
+        );
+        assert_eq!(a.heading.to_bits(), b.heading.to_bits());
+        assert_eq!(a.heading_sigma.to_bits(), b.heading_sigma.to_bits());
+    }
+    assert_eq!(
+        bytes_of(&original.export_state()),
+        bytes_of(&restored.export_state())
+    );
+}
+
+#[test]
 fn a_resumed_core_bridges_a_gap_by_prediction() {
     let (est, mut sim) = running_core(60.0);
     let mut restored = Estimator::from_state(HarmonicDriftModel, est.export_state()).unwrap();

@@ -426,3 +426,28 @@ fn the_vertical_retraction_agrees_to_first_order_and_keeps_the_azimuth_out_of_z_
         assert!((rot * p.est.h1.v - about.h1.v).norm() < 1e-14, "point {i}");
     }
 }
+
+#[test]
+fn the_drift_alone_is_the_drift_of_the_jacobian_step_bit_for_bit() {
+    // The steps between evaluations of F take ω^i from `mapped_drift_in`: the same numbers.
+    let model = HarmonicDriftModel;
+    for (pi, p) in points().iter().enumerate() {
+        let frames = EpochFrames::new(&p.epoch, &p.est).unwrap();
+        for k in [p.heading, p.heading + 0.002] {
+            let turn = esg_model::triad::Turn::new(k);
+            let alone = mapped_drift_in(&model, &frames, &p.est, &p.epoch, &turn);
+            let (with_jac, _) =
+                drift_and_jacobian_in(&model, &frames, &p.est, &p.epoch, &turn, None);
+            assert_eq!(
+                alone.to_array().map(f64::to_bits),
+                with_jac.to_array().map(f64::to_bits),
+                "pt {pi}"
+            );
+            let reference = mapped_drift(&model, &p.est, &p.epoch, k);
+            assert!(
+                (alone.v - reference.v).norm() <= 1e-12 * reference.v.norm(),
+                "pt {pi}"
+            );
+        }
+    }
+}

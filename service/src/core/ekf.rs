@@ -1,7 +1,8 @@
 //! Covariance bookkeeping of the 20-state extended Kalman filter (§5.2–§5.4): the transition
-//! matrix Φ = E + F dT + F² dT²/2 accumulated at the working rate using that only two rows of F
-//! are non-zero, P = Φ P Φᵀ + Q at the measurement instant, the Joseph-form update with χ²
-//! gating, a symmetric positive-definite P, and variances of outputs between updates.
+//! matrix Φ = E + F dT + F² dT²/2 accumulated using that only two rows of F are non-zero, F
+//! held (zero-order) between its evaluations at a sub-rate of the working rate, P = Φ P Φᵀ + Q
+//! at the measurement instant, the Joseph-form update with χ² gating, a symmetric
+//! positive-definite P, and variances of outputs between updates (Φ through the held F to now).
 
 use super::state::{StateMatrix, StateRow, StateVector, H1, H3, N};
 use nalgebra::{Matrix2, SMatrix, SVector};
@@ -86,8 +87,38 @@ pub struct Covariance {
     /// Φ_k = [[a, b], [0, I]] accumulated since the last propagation.
     phi_a: Matrix2<f64>,
     phi_b: SMatrix<f64, 2, NP>,
+    /// Time in Φ_k, s.
     elapsed_s: f64,
     q: [f64; N],
+    /// The two non-zero rows of F in force (the last evaluation), held until the next.
+    f: SMatrix<f64, 2, N>,
+    /// Time the held F has run since Φ_k last took it in, s.
+    held_s: f64,
+}
+
+/// One transition of `f` held over `dt` applied to Φ's first rows (a, b): Φ_j = E + F dT +
+/// F² dT²/2 (§5.2), a ← A_j a, b ← A_j b + B_j.
+fn advance(
+    a_in: &Matrix2<f64>,
+    b_in: &SMatrix<f64, 2, NP>,
+    f: &SMatrix<f64, 2, N>,
+    dt: f64,
+    b_out: &mut SMatrix<f64, 2, NP>,
+) -> Matrix2<f64> {
+    let a = f.fixed_view::<2, 2>(0, 0).into_owned();
+    // F² = [[A², A B], [0, 0]].
+    let aj = Matrix2::identity() + a * dt + a * a * (dt * dt * 0.5);
+    // B_j = (E + A dT/2) B dT, column by column (2 × 2 blocks).
+    let m = Matrix2::identity() + a * (dt * 0.5);
+    for j in 0..NP {
+        let (b0, b1) = (f[(0, 2 + j)], f[(1, 2 + j)]);
+        let (p0, p1) = (b_in[(0, j)], b_in[(1, j)]);
+        let bj0 = (m[(0, 0)] * b0 + m[(0, 1)] * b1) * dt;
+        let bj1 = (m[(1, 0)] * b0 + m[(1, 1)] * b1) * dt;
+        b_out[(0, j)] = aj[(0, 0)] * p0 + aj[(0, 1)] * p1 + bj0;
+        b_out[(1, j)] = aj[(1, 0)] * p0 + aj[(1, 1)] * p1 + bj1;
+    }
+    aj * a_in
 }
 
 impl Covariance {
@@ -103,6 +134,8 @@ impl Covariance {
             phi_b: SMatrix::zeros(),
             elapsed_s: 0.0,
             q: noise.diagonal(),
+            f: SMatrix::zeros(),
+            held_s: 0.0,
         }
     }
 
@@ -119,28 +152,60 @@ impl Covariance {
     /// Accumulates one working step: Φ_j = E + F dT + F² dT²/2, Φ_k ← Φ_j Φ_k. `f` holds the
     /// two non-zero rows of F.
     pub fn accumulate(&mut self, f: &SMatrix<f64, 2, N>, dt: f64) {
-        let a = f.fixed_view::<2, 2>(0, 0).into_owned();
-        // F² = [[A², A B], [0, 0]].
-        let aj = Matrix2::identity() + a * dt + a * a * (dt * dt * 0.5);
-        // B_j = (E + A dT/2) B dT and Φ_b ← A_j Φ_b + B_j, column by column (2 × 2 blocks).
-        let m = Matrix2::identity() + a * (dt * 0.5);
-        for j in 0..NP {
-            let (b0, b1) = (f[(0, 2 + j)], f[(1, 2 + j)]);
-            let (p0, p1) = (self.phi_b[(0, j)], self.phi_b[(1, j)]);
-            let bj0 = (m[(0, 0)] * b0 + m[(0, 1)] * b1) * dt;
-            let bj1 = (m[(1, 0)] * b0 + m[(1, 1)] * b1) * dt;
-            self.phi_b[(0, j)] = aj[(0, 0)] * p0 + aj[(0, 1)] * p1 + bj0;
-            self.phi_b[(1, j)] = aj[(1, 0)] * p0 + aj[(1, 1)] * p1 + bj1;
-        }
-        self.phi_a = aj * self.phi_a;
+        let b_in = self.phi_b;
+        self.phi_a = advance(&self.phi_a, &b_in, f, dt, &mut self.phi_b);
         self.elapsed_s += dt;
+    }
+
+    /// A working step of `dt` under the held F: taken into Φ_k at the next evaluation of F
+    /// ([`set_dynamics`](Self::set_dynamics)), at a propagation, or on the fly for an output.
+    pub fn hold(&mut self, dt: f64) {
+        self.held_s += dt;
+    }
+
+    /// Takes the held interval into Φ_k (one transition over it with the held F).
+    pub fn flush(&mut self) {
+        if self.held_s != 0.0 {
+            let (f, dt) = (self.f, self.held_s);
+            self.accumulate(&f, dt);
+            self.held_s = 0.0;
+        }
+    }
+
+    /// A new evaluation of F's two non-zero rows: the old one's held interval is taken into
+    /// Φ_k first.
+    pub fn set_dynamics(&mut self, f: &SMatrix<f64, 2, N>) {
+        self.flush();
+        self.f = *f;
+    }
+
+    /// The F rows in force.
+    pub fn dynamics(&self) -> &SMatrix<f64, 2, N> {
+        &self.f
+    }
+
+    /// Sets the F rows in force as they were (checkpoint restore): nothing is flushed.
+    pub fn restore_dynamics(&mut self, f: &SMatrix<f64, 2, N>) {
+        self.f = *f;
+    }
+
+    /// Time the held F has run since it was last taken into Φ_k, s.
+    pub fn held_s(&self) -> f64 {
+        self.held_s
+    }
+
+    /// Time since the last propagation (in Φ_k and held), s.
+    pub fn since_propagation_s(&self) -> f64 {
+        self.elapsed_s + self.held_s
     }
 
     #[cfg(test)]
     fn phi(&self) -> StateMatrix {
+        let mut c = self.clone();
+        c.flush();
         let mut phi = StateMatrix::identity();
-        phi.fixed_view_mut::<2, 2>(0, 0).copy_from(&self.phi_a);
-        phi.fixed_view_mut::<2, NP>(0, 2).copy_from(&self.phi_b);
+        phi.fixed_view_mut::<2, 2>(0, 0).copy_from(&c.phi_a);
+        phi.fixed_view_mut::<2, NP>(0, 2).copy_from(&c.phi_b);
         phi
     }
 
@@ -178,6 +243,7 @@ impl Covariance {
 
     /// P ← Φ P Φᵀ + Q_k, Q_k = ½ (Φ Q Φᵀ + Q) T (trapezoid); restarts the accumulation.
     pub fn propagate(&mut self) {
+        self.flush();
         let r = self.phi_rows();
         let t = self.elapsed_s;
         let mut qd = StateMatrix::zeros();
@@ -192,11 +258,19 @@ impl Covariance {
         self.elapsed_s = 0.0;
     }
 
-    /// Variance of the output `g · x` now, between updates: (g Φ_k) P (g Φ_k)ᵀ + g Q gᵀ T.
+    /// Variance of the output `g · x` now, between updates: (g Φ) P (g Φ)ᵀ + g Q gᵀ T, Φ the
+    /// transition since the last propagation (Φ_k and the held interval).
     pub fn output_variance(&self, g: &StateRow) -> f64 {
-        // g Φ_k: Φ_k differs from E in its first two rows only.
+        let mut b_now = SMatrix::<f64, 2, NP>::zeros();
+        let a_now;
+        let (a, b) = if self.held_s != 0.0 {
+            a_now = advance(&self.phi_a, &self.phi_b, &self.f, self.held_s, &mut b_now);
+            (&a_now, &b_now)
+        } else {
+            (&self.phi_a, &self.phi_b)
+        };
+        // g Φ: Φ differs from E in its first two rows only.
         let (g0, g1) = (g[0], g[1]);
-        let (a, b) = (&self.phi_a, &self.phi_b);
         let mut gp = [0.0; N];
         gp[0] = g0 * a[(0, 0)] + g1 * a[(1, 0)];
         gp[1] = g0 * a[(0, 1)] + g1 * a[(1, 1)];
@@ -217,7 +291,7 @@ impl Covariance {
             v += gp[i] * (self.p[(i, i)] * gp[i] + 2.0 * upper[i]);
         }
         for i in 0..N {
-            v += g[i] * g[i] * self.q[i] * self.elapsed_s;
+            v += g[i] * g[i] * self.q[i] * self.since_propagation_s();
         }
         v
     }
@@ -297,6 +371,8 @@ pub struct CovarianceState {
     pub elapsed_s: f64,
     /// Process-noise diagonal.
     pub q: [f64; N],
+    /// Time the held F has run since Φ_k took it in, s (its rows are the estimator's).
+    pub held_s: f64,
 }
 
 impl Covariance {
@@ -310,6 +386,7 @@ impl Covariance {
             phi_b: self.phi_b.as_slice().to_vec(),
             elapsed_s: self.elapsed_s,
             q: self.q,
+            held_s: self.held_s,
         }
     }
 
@@ -323,6 +400,7 @@ impl Covariance {
         let finite = state.phi_a.iter().chain(&state.phi_b).chain(&state.q);
         if !finite.chain(p.iter()).all(|v| v.is_finite())
             || !state.elapsed_s.is_finite()
+            || !state.held_s.is_finite()
             || (p - p.transpose()).abs().max() > 1e-12 * p.abs().max()
             || (positive_definite && !is_positive_definite(&p))
         {
@@ -334,6 +412,8 @@ impl Covariance {
             phi_b: SMatrix::from_column_slice(&state.phi_b),
             elapsed_s: state.elapsed_s,
             q: state.q,
+            f: SMatrix::zeros(),
+            held_s: state.held_s,
         })
     }
 }
@@ -423,6 +503,57 @@ mod tests {
         cov.propagate();
         assert!(((g * cov.matrix() * g.transpose())[0] - want).abs() < 1e-12 * want);
         assert!((cov.matrix() - full * p0 * full.transpose()).abs().max() < 1e-12);
+    }
+
+    #[test]
+    fn a_held_f_is_one_transition_over_its_interval_seen_by_outputs_and_propagation() {
+        let mut f = SMatrix::<f64, 2, N>::zeros();
+        for c in 0..N {
+            f[(0, c)] = 1e-4 * (c as f64 + 1.0).sin();
+            f[(1, c)] = 2e-4 * (c as f64 * 0.7).cos();
+        }
+        let noise = ProcessNoise {
+            spin_axis: 1e-12,
+            coefficients: 1e-9,
+            misalignment: 1e-14,
+            c_enh: 1e-10,
+        };
+        let mut sigmas = [0.0; N];
+        for (i, v) in sigmas.iter_mut().enumerate() {
+            *v = 1e-3 * (1.0 + i as f64);
+        }
+        let (mut held, mut stepped) = (
+            Covariance::from_sigmas(&sigmas, &noise),
+            Covariance::from_sigmas(&sigmas, &noise),
+        );
+        held.set_dynamics(&f);
+        let dt = 0.01;
+        for _ in 0..10 {
+            held.hold(dt);
+            stepped.accumulate(&f, dt);
+        }
+        // The same F over 0.1 s: E + F T + F² T²/2 against the product of ten steps, O((F T)³).
+        assert!((held.phi() - stepped.phi()).abs().max() < 1e-15);
+        let g = StateRow::from_fn(|_, c| (c as f64).cos());
+        let (v_held, v_stepped) = (held.output_variance(&g), stepped.output_variance(&g));
+        assert!((v_held - v_stepped).abs() < 1e-12 * v_stepped);
+        // Seen on the fly or taken into Φ_k first: the same numbers.
+        let mut flushed = held.clone();
+        flushed.flush();
+        assert_eq!(flushed.held_s(), 0.0);
+        assert_eq!(v_held.to_bits(), flushed.output_variance(&g).to_bits());
+        // A new evaluation takes the held interval in first; a propagation too.
+        let mut renewed = held.clone();
+        renewed.set_dynamics(&(f * 2.0));
+        assert_eq!(renewed.phi(), flushed.phi());
+        assert_eq!(renewed.since_propagation_s(), held.since_propagation_s());
+        held.propagate();
+        flushed.propagate();
+        assert_eq!(held.matrix(), flushed.matrix());
+        assert!(held.is_positive_definite());
+        assert_eq!(held.since_propagation_s(), 0.0);
+        // Q: g Q gᵀ T between propagations, the trapezoid of Φ Q Φᵀ at one (O(F T) apart).
+        assert!(((g * held.matrix() * g.transpose())[0] - v_held).abs() < 1e-8 * v_held);
     }
 
     #[test]

@@ -132,7 +132,7 @@ impl<M: DriftModel> Estimator<M> {
             c_enh: self.filter.est.c_enh,
             covariance: self.filter.cov.export_state(),
             int,
-            f_rows: self.filter.f_rows.as_slice().to_vec(),
+            f_rows: self.filter.cov.dynamics().as_slice().to_vec(),
             omega: self.filter.omega.to_array(),
             last_t_ns: self.clock.last_t_ns,
             position: self.aiding.position,
@@ -163,7 +163,7 @@ impl<M: DriftModel> Estimator<M> {
     pub fn from_state(model: M, state: EstimatorState) -> Result<Self, StateError> {
         // In INIT, P is not formed yet (zero); in a working mode it must be positive definite.
         let working = state.mode != Mode::Init;
-        let cov =
+        let mut cov =
             Covariance::from_state(&state.covariance, working).ok_or(StateError::Covariance)?;
         let norm = state.h1.iter().map(|v| v * v).sum::<f64>().sqrt();
         let finite = state.h1.iter().chain(&state.omega).chain(&state.int);
@@ -173,6 +173,7 @@ impl<M: DriftModel> Estimator<M> {
         {
             return Err(StateError::Estimate);
         }
+        cov.restore_dynamics(&SMatrix::from_column_slice(&state.f_rows));
         let tuning = state.tuning;
         // Not stored: a checkpoint taken in the Schmidt phase of a correction start has its
         // spin-axis σ still above the threshold.
@@ -197,7 +198,6 @@ impl<M: DriftModel> Estimator<M> {
                 },
                 cov,
                 int: Dcm::from_matrix(Matrix3::from_column_slice(&state.int)),
-                f_rows: SMatrix::from_column_slice(&state.f_rows),
                 omega: Vec3::from_array(state.omega),
             },
             clock: StepClock {

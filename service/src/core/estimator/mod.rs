@@ -21,7 +21,6 @@ use crate::core::state::{C_ENH, DELTA, K0, N};
 use esg_model::drift_model::{DriftModel, HarmonicDriftModel, N_COEFFS};
 use esg_model::frames::{Dcm, Inertial, QuasiInertial, Vec3};
 use esg_model::triad::{TriadError, MAX_LATITUDE};
-use nalgebra::SMatrix;
 
 mod export;
 mod heading;
@@ -65,8 +64,6 @@ struct FilterState {
     cov: Covariance,
     /// The frozen int frame.
     int: Dcm<QuasiInertial, Inertial>,
-    /// The two non-zero rows of F of the last step.
-    f_rows: SMatrix<f64, 2, N>,
     /// ω^i of the last step, rad/s.
     omega: Vec3<Inertial>,
 }
@@ -196,7 +193,6 @@ impl<M: DriftModel> Estimator<M> {
                 },
                 cov: Covariance::from_sigmas(&[0.0; N], &tuning.process),
                 int: Dcm::identity(),
-                f_rows: SMatrix::zeros(),
                 omega: Vec3::zeros(),
             },
             clock: StepClock {
@@ -476,7 +472,7 @@ impl<M: DriftModel> Estimator<M> {
         let heading = self.solve_heading(&frames, &epoch, esg.t_ns)?;
         let (own, degraded, reference_stale) =
             (heading.own, heading.degraded, heading.reference_stale);
-        self.map_drift(&frames, epoch, heading);
+        self.map_drift(&frames, epoch, heading, mode_change.is_some());
 
         Ok(StepOutput {
             heading: own,

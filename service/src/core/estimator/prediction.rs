@@ -1,13 +1,19 @@
-//! Prediction at the working rate: ĥ1 rotated by the mapped drift (8)–(9), Φ accumulated with
-//! the two non-zero rows of F (18), and the heading σ over an ESG outage.
+//! Prediction at the working rate: ĥ1 rotated by the mapped drift (8)–(9) every step; the two
+//! non-zero rows of F (18) evaluated every [`DYNAMICS_PERIOD_S`] and held in between, Φ taken
+//! over each held interval; the heading σ over an ESG outage.
 
 use super::heading::HeadingSolution;
 use super::{DriftModel, Estimator, Mode, StepError, StepGeometry};
 use crate::core::model::{
-    drift_and_jacobian_in, dynamics_rows, heading_gradient, Epoch, EpochFrames,
+    drift_and_jacobian_in, dynamics_rows, heading_gradient, mapped_drift_in, Epoch, EpochFrames,
 };
 use esg_model::gyro::propagate_spin_axis;
 use esg_model::triad::Turn;
+
+/// Period of the evaluations of F (18), s. F moves with the vehicle's attitude and the case
+/// drive, slowly against it (its entries are drift rates ≈ 1e-4 rad/s: F dT ≈ 1e-5 over it);
+/// ĥ1 and the heading are still computed every step.
+pub const DYNAMICS_PERIOD_S: f64 = 0.1;
 
 impl<M: DriftModel> Estimator<M> {
     /// Propagates ĥ1 and Φ from the last step to `t_ns` (not in INIT); `TimeNotIncreasing`
@@ -26,16 +32,23 @@ impl<M: DriftModel> Estimator<M> {
                 // (8): rotation by the rate of the previous step over dt.
                 self.filter.est.h1 =
                     propagate_spin_axis(&self.filter.est.h1, &self.filter.omega, dt);
-                self.filter.cov.accumulate(&self.filter.f_rows, dt.abs());
+                self.filter.cov.hold(dt.abs());
             }
         }
         self.clock.last_t_ns = Some(t_ns);
         Ok(())
     }
 
-    /// Maps the drift (9) with the step's mapping heading: ω^i and F for the next prediction,
-    /// the heading's noise and the geometry the filter linearizes about.
-    pub(super) fn map_drift(&mut self, frames: &EpochFrames, epoch: Epoch, h: HeadingSolution) {
+    /// Maps the drift (9) with the step's mapping heading: ω^i for the next prediction, the
+    /// heading's noise and the geometry the filter linearizes about; F when due (`force`, right
+    /// after a propagation, or [`DYNAMICS_PERIOD_S`] after the last evaluation).
+    pub(super) fn map_drift(
+        &mut self,
+        frames: &EpochFrames,
+        epoch: Epoch,
+        h: HeadingSolution,
+        force: bool,
+    ) {
         let correction = self.mode == Mode::Correction;
         let grad = heading_gradient(&h.sens, true);
         let mapping_turn = if h.mapping_heading.to_bits() == h.own.to_bits() {
@@ -43,22 +56,27 @@ impl<M: DriftModel> Estimator<M> {
         } else {
             Turn::new(h.mapping_heading)
         };
-        // A held mapping heading does not depend on the state.
-        let (omega, drift_jac) = drift_and_jacobian_in(
-            &self.model,
-            frames,
-            &self.filter.est,
-            &epoch,
-            &mapping_turn,
-            (correction && h.mappable).then_some(&grad),
-        );
-        self.filter.omega = omega;
-        self.filter.f_rows = dynamics_rows(
-            &drift_jac,
-            &self.filter.omega,
-            &self.filter.est.h1,
-            &self.filter.int,
-        );
+        let cov = &self.filter.cov;
+        let due = force
+            || cov.since_propagation_s() == 0.0
+            || cov.held_s() + 0.5 * self.clock.step_dt >= DYNAMICS_PERIOD_S;
+        if due {
+            // A held mapping heading does not depend on the state.
+            let (omega, drift_jac) = drift_and_jacobian_in(
+                &self.model,
+                frames,
+                &self.filter.est,
+                &epoch,
+                &mapping_turn,
+                (correction && h.mappable).then_some(&grad),
+            );
+            self.filter.omega = omega;
+            let f = dynamics_rows(&drift_jac, &omega, &self.filter.est.h1, &self.filter.int);
+            self.filter.cov.set_dynamics(&f);
+        } else {
+            self.filter.omega =
+                mapped_drift_in(&self.model, frames, &self.filter.est, &epoch, &mapping_turn);
+        }
         self.track.heading_noise = self.heading_noise_of(&h.sens);
         self.track.geometry = Some(StepGeometry {
             epoch,
@@ -77,7 +95,7 @@ impl<M: DriftModel> Estimator<M> {
             return heading_sigma.is_finite().then_some(heading_sigma);
         }
         let mut predicted = self.filter.cov.clone();
-        predicted.accumulate(&self.filter.f_rows, dt_s);
+        predicted.hold(dt_s);
         let growth = predicted.output_variance(&grad) - self.filter.cov.output_variance(&grad);
         Some((heading_sigma * heading_sigma + growth.max(0.0)).sqrt())
     }

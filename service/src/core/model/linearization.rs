@@ -158,6 +158,43 @@ pub fn drift_and_jacobian_in<M: DriftModel>(
     )
 }
 
+/// The mapped drift ω^i (9) alone at mapping heading `k`, with the frames of the step: the
+/// same numbers as [`drift_and_jacobian_in`]'s ω^i.
+pub fn mapped_drift_in<M: DriftModel>(
+    model: &M,
+    frames: &EpochFrames,
+    est: &Estimate,
+    epoch: &Epoch,
+    k: &Turn,
+) -> Vec3<Inertial> {
+    let c_i_h = frames.inertial_from_geographic.m;
+    let c_i_kp = c_i_h * frames.geographic_from_body(k) * epoch.body_from_case.m;
+    let h = &frames.spin_axis_case.v;
+    let basis = model.basis(h, &epoch.n_case.v);
+    drift_of_basis(&basis, est, &c_i_h, &c_i_kp, h).2
+}
+
+/// ω^kp = Σ k_j f_j (case axes, rad/s), its perpendicular part in inertial axes, and ω^i (9).
+#[inline]
+fn drift_of_basis(
+    basis: &[Vector3<f64>; N_COEFFS],
+    est: &Estimate,
+    c_i_h: &Matrix3<f64>,
+    c_i_kp: &Matrix3<f64>,
+    h: &Vector3<f64>,
+) -> (Vector3<f64>, Vector3<f64>, Vec3<Inertial>) {
+    let mut w = Vector3::zeros();
+    for (f, k) in basis.iter().zip(&est.coefficients) {
+        w += f * *k;
+    }
+    let w = w * RAD_S_PER_DEG_H;
+    let w_case_i = c_i_kp * perpendicular(&w, h);
+    let omega = Vec3::from_vector(
+        w_case_i + c_i_h * (Vector3::from_row_slice(&est.c_enh) * RAD_S_PER_DEG_H),
+    );
+    (w, w_case_i, omega)
+}
+
 /// ω^i and ∂ω^i/∂x from `C^i_h`, `C^i_kp`, h^kp and ∂h^kp/∂δ̂. The model is linear in its
 /// coefficients (the contract of [`DriftModel`]): ω^kp is the basis summed with them.
 #[allow(clippy::too_many_arguments)]
@@ -173,15 +210,7 @@ fn drift_jacobian_of<M: DriftModel>(
 ) -> (Vec3<Inertial>, SMatrix<f64, 3, N>) {
     let n = epoch.n_case.v;
     let basis = model.basis(h, &n);
-    let mut w = Vector3::zeros();
-    for (f, k) in basis.iter().zip(&est.coefficients) {
-        w += f * *k;
-    }
-    let w = w * RAD_S_PER_DEG_H;
-    let w_case_i = c_i_kp * perpendicular(&w, h);
-    let omega = Vec3::from_vector(
-        w_case_i + c_i_h * (Vector3::from_row_slice(&est.c_enh) * RAD_S_PER_DEG_H),
-    );
+    let (w, w_case_i, omega) = drift_of_basis(&basis, est, c_i_h, c_i_kp, h);
     let p = Matrix3::identity() - h * h.transpose();
     let c_i_kp_p = c_i_kp * p * RAD_S_PER_DEG_H;
     let mut jac = SMatrix::<f64, 3, N>::zeros();
