@@ -186,7 +186,8 @@ fn bad_checkpoints_are_refused_with_one_line() {
     b[8..12].copy_from_slice(&(CHECKPOINT_VERSION + 1).to_le_bytes());
     let e = refused(&path, &b);
     assert!(matches!(e, CheckpointError::Version { found, .. } if found == CHECKPOINT_VERSION + 1));
-    assert!(e.to_string().contains("version 3"), "{e}");
+    let version = format!("version {}", CHECKPOINT_VERSION + 1);
+    assert!(e.to_string().contains(&version), "{e}");
     let e = refused(&path, b"format_version = 1\n[coefficients_deg_h]\n");
     assert!(matches!(e, CheckpointError::NotACheckpoint { .. }), "{e}");
 

@@ -532,8 +532,10 @@ mod tests {
             held.hold(dt);
             stepped.accumulate(&f, dt);
         }
-        // The same F over 0.1 s: E + F T + F² T²/2 against the product of ten steps, O((F T)³).
-        assert!((held.phi() - stepped.phi()).abs().max() < 1e-15);
+        // The same F over 0.1 s: E + F T + F² T²/2 against the product of ten steps, O((F T)³)
+        // apart (|F T| ≈ 1e-4 here).
+        let apart = (held.phi() - stepped.phi()).abs().max();
+        assert!(apart < 1e-12, "{apart}");
         let g = StateRow::from_fn(|_, c| (c as f64).cos());
         let (v_held, v_stepped) = (held.output_variance(&g), stepped.output_variance(&g));
         assert!((v_held - v_stepped).abs() < 1e-12 * v_stepped);
