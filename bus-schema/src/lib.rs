@@ -57,7 +57,8 @@ pub use control::{
 };
 pub use payloads::{
     AidingSample, AttitudeSolution, EsgSample, ImuSample, Mode, ModeReason, StatusSample,
-    StreamSource, TruthSample, COEFFICIENT_NAMES, MODE_CALIBRATION, MODE_CORRECTION, MODE_INIT,
+    StreamSource, TruthSample, VerticalSource, COEFFICIENT_NAMES, MODE_CALIBRATION,
+    MODE_CORRECTION, MODE_INIT,
 };
 pub use ports::OpenError;
 pub use qos::Topic;

@@ -215,7 +215,7 @@ pub const COEFFICIENT_NAMES: [&str; 12] = [
 /// The service's attitude at the working rate.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("ssgc.AttitudeSolution.v2")]
+#[type_name("ssgc.AttitudeSolution.v3")]
 pub struct AttitudeSolution {
     /// Sequence number, +1 per solution.
     pub seq: u64,
@@ -234,7 +234,7 @@ pub struct AttitudeSolution {
     /// [`Mode`] code.
     pub mode: u32,
     /// `VALID`, `ESG_STALE`, `AIDING_STALE`, `DEADLINE_MISSED`, `HEADING_UNAVAILABLE`,
-    /// `HEADING_DEGRADED`, `HEADING_RATE_VALID`, `SIMULATED`.
+    /// `HEADING_DEGRADED`, `HEADING_RATE_VALID`, `SIMULATED`, `IMU_STALE`.
     pub flags: u32,
     /// `seq` of the ESG sample this solution was computed from.
     pub source_seq: u64,
@@ -244,6 +244,10 @@ pub struct AttitudeSolution {
     /// [`AttitudeSolution::HEADING_RATE_VALID`] (low-pass filtered, see the service's
     /// `heading_rate` module).
     pub heading_rate_rad_s: f64,
+    /// σ of `roll_rad` (≥ 0), from the vertical the step used; NaN before the first sample.
+    pub roll_sigma_rad: f64,
+    /// σ of `pitch_rad` (≥ 0); NaN before the first sample.
+    pub pitch_sigma_rad: f64,
 }
 
 impl AttitudeSolution {
@@ -264,6 +268,10 @@ impl AttitudeSolution {
     pub const HEADING_RATE_VALID: u32 = 1 << 6;
     /// Computed from simulated ESG samples ([`EsgSample::SIMULATED`]).
     pub const SIMULATED: u32 = 1 << 7;
+    /// An IMU is on the bus and this step had no IMU sample of its time: `ssgc/imu` is in an
+    /// outage (no sample within its deadline) or the sample of this `t_ns` is missing. The
+    /// step used the last vertical.
+    pub const IMU_STALE: u32 = 1 << 8;
     /// Flag bits defined by this schema version.
     pub const KNOWN_FLAGS: u32 = Self::VALID
         | Self::ESG_STALE
@@ -272,7 +280,8 @@ impl AttitudeSolution {
         | Self::HEADING_UNAVAILABLE
         | Self::HEADING_DEGRADED
         | Self::HEADING_RATE_VALID
-        | Self::SIMULATED;
+        | Self::SIMULATED
+        | Self::IMU_STALE;
 
     /// True if every bit of `flag` is set.
     pub fn has(&self, flag: u32) -> bool {
@@ -289,7 +298,7 @@ impl AttitudeSolution {
 /// The service's health and estimates at 1 Hz.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("ssgc.StatusSample.v2")]
+#[type_name("ssgc.StatusSample.v3")]
 pub struct StatusSample {
     /// Sequence number, +1 per sample.
     pub seq: u64,
@@ -360,6 +369,59 @@ pub struct StatusSample {
     pub aiding_source: StreamSource,
     /// Jumps of the ESG producer's clock taken (restarted producer, stepped clock).
     pub clock_jumps: u64,
+    /// IMU samples accepted.
+    pub imu_processed: u64,
+    /// IMU samples missed (gaps in `seq`).
+    pub imu_missed: u64,
+    /// Times the IMU deadline was missed (outages).
+    pub imu_stale_events: u64,
+    /// Accepted IMU samples that met no ESG step of their `t_ns` (given to the vertical all
+    /// the same).
+    pub imu_unpaired: u64,
+    /// ESG steps, once an IMU was seen, without an IMU sample of their `t_ns` (`IMU_STALE`).
+    pub esg_without_imu: u64,
+    /// The process the IMU samples are taken from.
+    pub imu_source: StreamSource,
+    /// Roll of the last step's vertical, rad.
+    pub roll_rad: f64,
+    /// Pitch of the last step's vertical, rad.
+    pub pitch_rad: f64,
+    /// σ of the roll, rad (NaN before the first sample).
+    pub roll_sigma_rad: f64,
+    /// σ of the pitch, rad.
+    pub pitch_sigma_rad: f64,
+    /// [`VerticalSource`] code: where roll and pitch come from.
+    pub vertical_source: u32,
+    /// Explicit padding to the 8-byte alignment; write 0.
+    pub reserved: u32,
+}
+
+/// Where the service's roll and pitch come from (`StatusSample::vertical_source` carries its
+/// code).
+#[repr(u32)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum VerticalSource {
+    /// Given with the ESG sample (`EsgSample::roll_rad`, `pitch_rad`) with a configured white σ.
+    Given = 0,
+    /// The service's own vertical filter on `ssgc/imu`.
+    Imu = 1,
+}
+
+impl VerticalSource {
+    /// The source with this code, if any.
+    pub fn from_u32(code: u32) -> Option<VerticalSource> {
+        [VerticalSource::Given, VerticalSource::Imu]
+            .into_iter()
+            .find(|v| *v as u32 == code)
+    }
+
+    /// Lower-case name, for logs, JSON and `ssgc status`.
+    pub fn name(self) -> &'static str {
+        match self {
+            VerticalSource::Given => "given",
+            VerticalSource::Imu => "imu",
+        }
+    }
 }
 
 /// The producer a stream is taken from: its node name (truncated to [`StreamSource::NAME_CAP`]
@@ -516,7 +578,7 @@ mod tests {
         assert_eq!(core::mem::size_of::<EsgSample>(), 120);
         assert_eq!(core::mem::size_of::<AidingSample>(), 96);
         assert_eq!(core::mem::size_of::<TruthSample>(), 232);
-        assert_eq!(core::mem::size_of::<AttitudeSolution>(), 88);
+        assert_eq!(core::mem::size_of::<AttitudeSolution>(), 104);
         assert_eq!(core::mem::size_of::<StatusSample>() % 8, 0);
     }
 
@@ -529,8 +591,8 @@ mod tests {
         assert_eq!(name::<EsgSample>(), "ssgc.EsgSample.v2");
         assert_eq!(name::<AidingSample>(), "ssgc.AidingSample.v2");
         assert_eq!(name::<TruthSample>(), "ssgc.TruthSample.v1");
-        assert_eq!(name::<AttitudeSolution>(), "ssgc.AttitudeSolution.v2");
-        assert_eq!(name::<StatusSample>(), "ssgc.StatusSample.v2");
+        assert_eq!(name::<AttitudeSolution>(), "ssgc.AttitudeSolution.v3");
+        assert_eq!(name::<StatusSample>(), "ssgc.StatusSample.v3");
     }
 
     #[test]
@@ -557,5 +619,9 @@ mod tests {
         assert_eq!(Mode::from_u32(3), None);
         assert_eq!(ModeReason::from_u32(4), Some(ModeReason::FilterReset));
         assert_eq!(ModeReason::from_u32(5), None);
+        for v in [VerticalSource::Given, VerticalSource::Imu] {
+            assert_eq!(VerticalSource::from_u32(v as u32), Some(v));
+        }
+        assert_eq!(VerticalSource::from_u32(2), None);
     }
 }

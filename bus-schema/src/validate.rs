@@ -441,7 +441,16 @@ impl AttitudeSolution {
             )?;
         }
         symmetric("pitch_rad", self.pitch_rad, FRAC_PI_2)?;
-        symmetric("roll_rad", self.roll_rad, PI)
+        symmetric("roll_rad", self.roll_rad, PI)?;
+        for (field, s) in [
+            ("roll_sigma_rad", self.roll_sigma_rad),
+            ("pitch_sigma_rad", self.pitch_sigma_rad),
+        ] {
+            if !s.is_nan() {
+                sigma(field, s)?;
+            }
+        }
+        Ok(())
     }
 }
 

@@ -16,7 +16,9 @@
 
 use std::time::Duration;
 
-use bus_schema::{ModeReason, RejectReason, StatusSample, StreamSource, COEFFICIENT_NAMES};
+use bus_schema::{
+    ModeReason, RejectReason, StatusSample, StreamSource, VerticalSource, COEFFICIENT_NAMES,
+};
 use serde_json::{json, Map, Value};
 
 use crate::bus::{client_node, BusError, Feed};
@@ -42,6 +44,14 @@ pub fn run(json: bool) -> Result<u8, BusError> {
 fn reason_name(code: u32) -> String {
     ModeReason::from_u32(code).map_or_else(|| format!("reason({code})"), |r| r.name().to_owned())
 }
+
+fn vertical_name(code: u32) -> String {
+    VerticalSource::from_u32(code)
+        .map_or_else(|| format!("source({code})"), |v| v.name().to_owned())
+}
+
+/// Arcseconds per radian.
+const ARCSEC_PER_RAD: f64 = ARCMIN_PER_RAD * 60.0;
 
 fn us(ns: u64) -> f64 {
     ns as f64 / 1e3
@@ -98,6 +108,14 @@ pub fn status_text(s: &StatusSample) -> String {
         line("heading unavailable".to_owned());
     }
     line(format!(
+        "vertical {}  roll {:.4}° σ {:.1}″  pitch {:.4}° σ {:.1}″",
+        vertical_name(s.vertical_source),
+        s.roll_rad.to_degrees(),
+        s.roll_sigma_rad * ARCSEC_PER_RAD,
+        s.pitch_rad.to_degrees(),
+        s.pitch_sigma_rad * ARCSEC_PER_RAD
+    ));
+    line(format!(
         "sources  esg {}  aiding {}",
         source_text(&s.esg_source),
         source_text(&s.aiding_source)
@@ -111,6 +129,19 @@ pub fn status_text(s: &StatusSample) -> String {
         s.esg_stale_events,
         s.aiding_stale_events
     ));
+    if s.imu_source.is_known() || s.imu_processed > 0 {
+        line(format!(
+            "imu {}  processed {}  missed {}  unpaired {}  esg steps without imu {}  stale events {}",
+            source_text(&s.imu_source),
+            s.imu_processed,
+            s.imu_missed,
+            s.imu_unpaired,
+            s.esg_without_imu,
+            s.imu_stale_events
+        ));
+    } else {
+        line("imu none".to_owned());
+    }
     let rejected = rejected_nonzero(s);
     let detail = if rejected.is_empty() {
         String::new()
@@ -198,7 +229,18 @@ pub fn status_json(s: &StatusSample) -> Value {
         "t_ns": s.t_ns,
         "heading_rad": s.heading_rad,
         "heading_sigma_rad": s.heading_sigma_rad,
-        "sources": {"esg": source_json(&s.esg_source), "aiding": source_json(&s.aiding_source)},
+        "sources": {
+            "esg": source_json(&s.esg_source),
+            "aiding": source_json(&s.aiding_source),
+            "imu": source_json(&s.imu_source),
+        },
+        "vertical": {
+            "source": vertical_name(s.vertical_source),
+            "roll_rad": s.roll_rad,
+            "pitch_rad": s.pitch_rad,
+            "roll_sigma_rad": s.roll_sigma_rad,
+            "pitch_sigma_rad": s.pitch_sigma_rad,
+        },
         "counters": {
             "esg_processed": s.esg_processed,
             "aiding_processed": s.aiding_processed,
@@ -211,6 +253,11 @@ pub fn status_json(s: &StatusSample) -> Value {
             "deadline_misses": s.deadline_misses,
             "gated_innovations": s.gated_innovations,
             "clock_jumps": s.clock_jumps,
+            "imu_processed": s.imu_processed,
+            "imu_missed": s.imu_missed,
+            "imu_unpaired": s.imu_unpaired,
+            "esg_without_imu": s.esg_without_imu,
+            "imu_stale_events": s.imu_stale_events,
         },
         "cycle_time_us": {
             "step": {"p50": us(s.step_p50_ns), "p99": us(s.step_p99_ns), "max": us(s.step_max_ns)},
@@ -256,6 +303,29 @@ mod tests {
         assert!(text.contains("heading unavailable"));
         assert!(text.contains("δ1 10.000 ± 0.000"), "{text}");
         assert!(text.contains("k0"), "{text}");
+        assert!(
+            text.contains("vertical given  roll 0.0000° σ 0.0″"),
+            "{text}"
+        );
+        assert!(text.contains("imu none"), "{text}");
+        let with_imu = StatusSample {
+            imu_source: StreamSource::new("ssgc-sim", 7),
+            imu_processed: 99,
+            esg_without_imu: 1,
+            vertical_source: VerticalSource::Imu as u32,
+            roll_rad: 1f64.to_radians(),
+            roll_sigma_rad: 30.0 / ARCSEC_PER_RAD,
+            ..sample()
+        };
+        let text = status_text(&with_imu);
+        assert!(
+            text.contains("vertical imu  roll 1.0000° σ 30.0″"),
+            "{text}"
+        );
+        assert!(
+            text.contains("imu node \"ssgc-sim\" (pid 7)  processed 99  missed 0  unpaired 0  esg steps without imu 1"),
+            "{text}"
+        );
     }
 
     #[test]
@@ -268,5 +338,8 @@ mod tests {
         assert!(v["innovation_z"][1].is_null());
         assert!((v["misalignment_arcmin"][0].as_f64().unwrap() - 10.0).abs() < 1e-9);
         assert_eq!(v["coefficients_deg_h"].as_object().unwrap().len(), 12);
+        assert_eq!(v["vertical"]["source"], "given");
+        assert_eq!(v["counters"]["imu_processed"], 0);
+        assert!(v["sources"]["imu"].is_null());
     }
 }

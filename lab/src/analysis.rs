@@ -243,7 +243,13 @@ pub struct Joined {
     /// The heading of the row was degraded (HEADING_DEGRADED; false where the file has no
     /// such column).
     pub degraded: Vec<bool>,
+    /// Roll and pitch errors against truth, arcsec, with their σ; empty for an estimate file
+    /// without the vertical's columns (written before them: they end at `degraded`).
+    pub vertical: Vec<ErrorSeries>,
 }
+
+/// Arcseconds per radian.
+pub const ARCSEC_PER_RAD: f64 = ARCMIN_PER_RAD * 60.0;
 
 /// Names and units of the estimated quantities (CSV columns); misalignment is scaled to arcmin.
 pub fn quantities() -> Vec<(&'static str, &'static str, f64)> {
@@ -314,9 +320,28 @@ impl Joined {
         let degraded = pick(estimate, "degraded", true)
             .map(|d| d.iter().map(|&x| x != 0.0).collect())
             .unwrap_or_else(|_| vec![false; pairs.len()]);
+        let mut vertical = Vec::new();
+        if quantities && estimate.column("roll_rad").is_ok() {
+            for (name, column) in [("roll", "roll_rad"), ("pitch", "pitch_rad")] {
+                let truth_values = pick(truth, column, false)?;
+                let values = pick(estimate, column, true)?;
+                let sigma = pick(estimate, &format!("sigma_{column}"), true)?;
+                vertical.push(ErrorSeries {
+                    name: name.to_owned(),
+                    unit: "arcsec",
+                    error: values
+                        .iter()
+                        .zip(&truth_values)
+                        .map(|(e, t)| wrap_pi(e - t) * ARCSEC_PER_RAD)
+                        .collect(),
+                    sigma: sigma.iter().map(|s| s * ARCSEC_PER_RAD).collect(),
+                });
+            }
+        }
         Ok(Joined {
             nis,
             degraded,
+            vertical,
             t_s: pick(truth, "t_s", false)?,
             mode: pick(estimate, "mode", true)?,
             heading_error_arcmin,
@@ -379,6 +404,14 @@ impl Joined {
                     .map(|s| (q.name.clone(), s))
             })
             .collect();
+        let vertical = self
+            .vertical
+            .iter()
+            .filter_map(|q| {
+                QuantitySummary::compute(q.unit, &self.t_s, &q.error, &q.sigma)
+                    .map(|s| (q.name.clone(), s))
+            })
+            .collect();
         let mean_nis = |mode: u32| {
             let v: Vec<f64> = (0..self.t_s.len())
                 .filter(|&i| self.mode[i] == f64::from(mode) && self.t_s[i] >= 3600.0)
@@ -396,6 +429,7 @@ impl Joined {
             heading_degraded_share: degraded_share,
             heading_valid_only,
             estimates,
+            vertical,
         }
     }
 }
@@ -414,6 +448,9 @@ pub struct Summary {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub heading_valid_only: Option<HeadingSummary>,
     pub estimates: BTreeMap<String, QuantitySummary>,
+    /// Roll and pitch (arcsec) against truth; absent for an estimate file without them.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub vertical: BTreeMap<String, QuantitySummary>,
     /// Mean NIS after the first hour of the calibration rows (2 dof) and correction rows (1 dof).
     pub mean_nis_calibration: Option<f64>,
     pub mean_nis_correction: Option<f64>,
@@ -519,5 +556,46 @@ mod tests {
         assert_eq!(delta.unit, "arcmin");
         assert!((delta.final_error - 1e-4 * ARCMIN_PER_RAD).abs() < 1e-9);
         assert_eq!(summary.estimates.len(), 18);
+        // A file of the 48 columns before the vertical's: no roll and pitch, said by absence.
+        assert!(joined.vertical.is_empty() && summary.vertical.is_empty());
+    }
+
+    #[test]
+    fn roll_and_pitch_errors_against_truth_in_arcsec() {
+        let mut truth = String::from("t_s,heading_rad,roll_rad,pitch_rad");
+        let mut estimate = String::from(
+            "t_s,mode,heading_rad,heading_sigma_rad,roll_rad,pitch_rad,sigma_roll_rad,sigma_pitch_rad",
+        );
+        for (name, _, _) in quantities() {
+            truth += &format!(",{name}");
+            estimate += &format!(",{name},sigma_{name}");
+        }
+        truth += "\n";
+        estimate += "\n";
+        let arcsec = 1.0 / ARCSEC_PER_RAD;
+        for k in 0..4 {
+            truth += &format!("{k},0.001,0.05,-0.02");
+            let roll = 0.05 + 10.0 * arcsec;
+            let pitch = -0.02 - 100.0 * arcsec;
+            let s = 30.0 * arcsec;
+            estimate += &format!("{k},2,0.001,0.0003,{roll},{pitch},{s},{s}");
+            for _ in quantities() {
+                truth += ",0.5";
+                estimate += ",0.5,0.001";
+            }
+            truth += "\n";
+            estimate += "\n";
+        }
+        let truth = Table::from_reader(truth.as_bytes(), "truth.csv").unwrap();
+        let estimate = Table::from_reader(estimate.as_bytes(), "estimate.csv").unwrap();
+        let joined = Joined::new(&truth, &estimate).unwrap();
+        let names: Vec<&str> = joined.vertical.iter().map(|q| q.name.as_str()).collect();
+        assert_eq!(names, ["roll", "pitch"]);
+        assert!((joined.vertical[0].error[0] - 10.0).abs() < 1e-6);
+        assert!((joined.vertical[1].error[3] + 100.0).abs() < 1e-6);
+        assert!((joined.vertical[1].sigma[0] - 30.0).abs() < 1e-9);
+        let summary = joined.summary();
+        assert_eq!(summary.vertical["roll"].unit, "arcsec");
+        assert!((summary.vertical["pitch"].final_error + 100.0).abs() < 1e-6);
     }
 }

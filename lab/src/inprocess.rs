@@ -8,9 +8,12 @@
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use bus_schema::{AidingSample, AttitudeSolution, EsgSample, TruthSample, ValidationError};
+use bus_schema::{
+    AidingSample, AttitudeSolution, EsgSample, ImuSample, TruthSample, ValidationError,
+};
 use indicatif::{ProgressBar, ProgressStyle};
-use sensors_sim::payloads::{aiding_sample, esg_sample, truth_sample};
+use sensors_sim::imu::ImuReading;
+use sensors_sim::payloads::{aiding_sample, esg_sample, imu_sample, truth_sample};
 use sensors_sim::scenario::Scenario;
 use sensors_sim::sensors::{AidingReading, EsgReading};
 use sensors_sim::simulator::Simulator;
@@ -126,14 +129,21 @@ pub struct Produced {
     pub esg: EsgSample,
     /// The aiding message of this step (a measurement instant), if any.
     pub aiding: Option<AidingSample>,
+    /// The IMU increments ending at this step (`[imu]` grades `mems`, `fog`), if any.
+    pub imu: Option<ImuSample>,
 }
 
 impl Produced {
     /// The payloads of one step's readings.
-    pub fn from_readings(esg: &EsgReading, aiding: Option<&AidingReading>) -> Self {
+    pub fn from_readings(
+        esg: &EsgReading,
+        aiding: Option<&AidingReading>,
+        imu: Option<&ImuReading>,
+    ) -> Self {
         Self {
             esg: esg_sample(esg),
             aiding: aiding.map(aiding_sample),
+            imu: imu.map(imu_sample),
         }
     }
 }
@@ -143,6 +153,7 @@ impl Produced {
 struct Consumer {
     pipeline: Pipeline,
     aiding_seq: u64,
+    imu_seq: u64,
     processed: u64,
     last_t_ns: u64,
 }
@@ -266,6 +277,7 @@ impl Consumer {
         Self {
             pipeline,
             aiding_seq: 0,
+            imu_seq: 0,
             processed: 0,
             last_t_ns: 0,
         }
@@ -299,6 +311,18 @@ impl Consumer {
                 tap.write(&Recorded::Aiding(a))?;
             }
             self.pipeline.aiding(&a, ORIGIN, now_ns).map_err(invalid)?;
+        }
+        // Published before its ESG sample, as the simulator does.
+        if let Some(m) = &step.imu {
+            let m = ImuSample {
+                seq: self.imu_seq,
+                ..*m
+            };
+            self.imu_seq += 1;
+            if let Some(tap) = outputs.record.as_deref_mut() {
+                tap.write(&Recorded::Imu(m))?;
+            }
+            self.pipeline.imu(&m, ORIGIN, now_ns).map_err(invalid)?;
         }
         let esg = EsgSample { seq: i, ..step.esg };
         if let Some(tap) = outputs.record.as_deref_mut() {
@@ -395,10 +419,18 @@ fn drive_into(
     let mut sim = Simulator::new(scenario);
     let mut i = 0;
     while let Some((truth, esg, aiding)) = sim.advance() {
-        let produced = Produced::from_readings(&esg, aiding.as_ref());
-        let truth = aiding.is_some().then_some(truth);
+        // Copied at the measurement instants only, so that the IMU reading can be read.
+        let truth = aiding.is_some().then(|| *truth);
+        let produced = Produced::from_readings(&esg, aiding.as_ref(), sim.imu());
         let rows = outputs.reborrow();
-        consumer.step(i, &produced, truth, &mut observe, rows, &mut progress)?;
+        consumer.step(
+            i,
+            &produced,
+            truth.as_ref(),
+            &mut observe,
+            rows,
+            &mut progress,
+        )?;
         i += 1;
     }
     Ok(consumer.finish())

@@ -7,6 +7,7 @@
 //! | `fig3c.png` | errors of δ1, δ2, δ3 with ±3σ (one row each) |
 //! | `fig3d.png` | heading error, its 10-min mean and ±3σ over the heading segment |
 //! | `fig3e.png` | the 10-min mean alone 40–90 h into the segment (only if it lasts beyond 40 h) |
+//! | `vertical.png` | roll and pitch errors against truth with ±3σ, arcsec (one row each; only from an estimate file with the vertical's columns) |
 //!
 //! Every row has two panels side by side. Left, the **transient** on a log time axis from the
 //! first row after the start to the end (seconds, minutes and hours each get their share), the
@@ -614,6 +615,20 @@ pub fn draw_figures(joined: &Joined, dir: &Path) -> Result<Vec<PathBuf>, PlotErr
         run,
         deltas,
     )?;
+    let vertical = joined
+        .vertical
+        .iter()
+        .map(|q| Panel {
+            y_label: format!("{} error, {}", q.name, q.unit),
+            unit: q.unit,
+            label: "error",
+            x: &t_h,
+            y: &q.error,
+            three_sigma: Some(q.sigma.iter().map(|s| 3.0 * s).collect()),
+            smoothed: None,
+        })
+        .collect();
+    draw("vertical.png", "Roll and pitch errors", run, vertical)?;
 
     let (segment, rows) = joined.heading_segment();
     if let Some(&first) = rows.first() {

@@ -300,13 +300,14 @@ payload!(TruthSample, "ssgc.TruthSample.v1", {
     misalignment_rad: [f64; 3], c_enh_deg_h: [f64; 3],
 });
 
-payload!(AttitudeSolution, "ssgc.AttitudeSolution.v2", {
+payload!(AttitudeSolution, "ssgc.AttitudeSolution.v3", {
     seq: u64, t_ns: u64, publish_mono_ns: u64, heading_rad: f64, heading_sigma_rad: f64,
     pitch_rad: f64, roll_rad: f64, mode: u32, flags: u32, source_seq: u64,
-    source_publish_mono_ns: u64, heading_rate_rad_s: f64,
+    source_publish_mono_ns: u64, heading_rate_rad_s: f64, roll_sigma_rad: f64,
+    pitch_sigma_rad: f64,
 });
 
-payload!(StatusSample, "ssgc.StatusSample.v2", {
+payload!(StatusSample, "ssgc.StatusSample.v3", {
     seq: u64, t_ns: u64, publish_mono_ns: u64, mode: u32, mode_reason: u32, uptime_s: f64,
     esg_processed: u64, aiding_processed: u64, esg_missed: u64, aiding_missed: u64,
     rejected: [u64; bus_schema::RejectReason::COUNT], esg_stale_events: u64,
@@ -316,7 +317,10 @@ payload!(StatusSample, "ssgc.StatusSample.v2", {
     misalignment_rad: [f64; 3], misalignment_sigma_rad: [f64; 3], c_enh_deg_h: [f64; 3],
     c_enh_sigma_deg_h: [f64; 3], heading_rad: f64, heading_sigma_rad: f64,
     innovation_z: [f64; 2], nis: f64, esg_source: StreamSource, aiding_source: StreamSource,
-    clock_jumps: u64,
+    clock_jumps: u64, imu_processed: u64, imu_missed: u64, imu_stale_events: u64,
+    imu_unpaired: u64, esg_without_imu: u64, imu_source: StreamSource, roll_rad: f64,
+    pitch_rad: f64, roll_sigma_rad: f64, pitch_sigma_rad: f64, vertical_source: u32,
+    reserved: u32,
 });
 
 #[cfg(test)]

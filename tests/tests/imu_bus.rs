@@ -1,6 +1,7 @@
-//! A simulator with an IMU (`[imu] grade = "fog"`) publishes `ssgc/imu` beside the other topics,
-//! and the service, which does not consume it yet, runs exactly as with the given vertical: the
-//! same `truth.csv` and `estimate.csv`, byte for byte (docs/vertical.md §8).
+//! A simulator with an IMU (`[imu] grade = "fog"`) publishes `ssgc/imu` beside the other topics;
+//! the service, on the given vertical, takes every IMU sample (paired with the ESG step of its
+//! time, none missed or unpaired) and runs exactly as without them: the same `truth.csv` and
+//! `estimate.csv`, byte for byte, with the vertical's columns (docs/vertical.md §8.1).
 
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -68,4 +69,44 @@ fn a_fog_imu_on_the_bus_changes_nothing_the_service_writes() {
         "{}",
         log(&out_given)
     );
+    // The service took them all: the first step has none by design, every other its own.
+    let service = |dir: &Path| std::fs::read_to_string(dir.join("service.log")).unwrap();
+    assert!(
+        service(&out_fog).contains(
+            "IMU: 35999 samples processed, 0 missed, 0 unpaired, 0 ESG steps without one, \
+             0 outages"
+        ),
+        "{}",
+        service(&out_fog)
+    );
+    assert!(
+        !service(&out_given).contains("IMU:"),
+        "{}",
+        service(&out_given)
+    );
+    // The vertical's columns: the given roll and pitch with σ = 30″.
+    let estimate = std::fs::read_to_string(out_fog.join("estimate.csv")).unwrap();
+    let mut lines = estimate.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(
+        &header[header.len() - 5..],
+        [
+            "degraded",
+            "roll_rad",
+            "pitch_rad",
+            "sigma_roll_rad",
+            "sigma_pitch_rad"
+        ]
+    );
+    let sigma = (30.0f64 / 3600.0).to_radians();
+    let mut rows = 0;
+    for line in lines {
+        let f: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
+        let n = f.len();
+        assert!(f[n - 4].abs() < 0.2 && f[n - 3].abs() < 0.1, "{line}"); // 5° roll, 2° pitch
+        assert_eq!((f[n - 2], f[n - 1]), (sigma, sigma), "{line}");
+        rows += 1;
+    }
+    assert!(rows > 300, "{rows} rows");
+    assert!(out_fog.join("vertical.png").exists());
 }

@@ -99,12 +99,12 @@ fn produce(scenario: &Scenario, full: &SyncSender<Batch>, empty: &Receiver<Batch
             let Some((truth, esg, aiding)) = sim.advance() else {
                 break;
             };
-            batch
-                .steps
-                .push(Produced::from_readings(&esg, aiding.as_ref()));
             if aiding.is_some() {
                 batch.truths.push(*truth);
             }
+            batch
+                .steps
+                .push(Produced::from_readings(&esg, aiding.as_ref(), sim.imu()));
         }
         if batch.steps.is_empty() || full.send(batch).is_err() {
             return;

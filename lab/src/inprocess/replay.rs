@@ -19,11 +19,11 @@ use crate::recording::{for_each_entry, RecordingRunError};
 pub struct Replayed {
     /// Working steps processed, wall time.
     pub facts: InProcessFacts,
-    /// Samples the pipeline rejected (ESG and aiding).
+    /// Samples the pipeline rejected (ESG, aiding and IMU).
     pub rejected: u64,
 }
 
-/// Runs the service's pipeline on the ESG and aiding samples of `recording` with `config`
+/// Runs the service's pipeline on the ESG, aiding and IMU samples of `recording` with `config`
 /// and `calibration`; writes `estimate.csv`, `calibration.toml` and `final_covariance.json`
 /// into `out`.
 pub fn run(
@@ -39,9 +39,16 @@ pub fn run(
     let mut rejected = 0u64;
     let mut index = 0u64;
     let mut observe = |_: &StepView| Ok(());
-    let result = for_each_entry(recording, &[Kind::Esg, Kind::Aiding], |sample| {
+    let result = for_each_entry(recording, &[Kind::Esg, Kind::Aiding, Kind::Imu], |sample| {
         match sample {
             Recorded::Aiding(a) => pending.push(*a),
+            // Taken at once, as the service takes the IMU sample of a step before its ESG
+            // sample (the pairing holds it until that step).
+            Recorded::Imu(m) => {
+                if consumer.pipeline.imu(m, ORIGIN, m.t_ns).is_err() {
+                    rejected += 1;
+                }
+            }
             Recorded::Esg(s) => {
                 let now_ns = s.t_ns;
                 for a in pending.drain(..) {
@@ -75,8 +82,7 @@ pub fn run(
                     }));
                 }
             }
-            Recorded::Imu(_) | Recorded::Truth(_) | Recorded::Attitude(_) | Recorded::Status(_) => {
-            }
+            Recorded::Truth(_) | Recorded::Attitude(_) | Recorded::Status(_) => {}
         }
         Ok(())
     });

@@ -3,13 +3,16 @@
 //! ARCHITECTURE.md (*contract*) plus `t_ns`:
 //!
 //! `t_s, t_ns, mode, heading_rad, heading_sigma_rad, h1_x, h1_y, h1_z, k0 … nu31, delta1..3,
-//! c_e, c_n, c_h, sigma_<each of those 18>, z1, z2, nis, degraded`
+//! c_e, c_n, c_h, sigma_<each of those 18>, z1, z2, nis, degraded, roll_rad, pitch_rad,
+//! sigma_roll_rad, sigma_pitch_rad`
 //!
 //! - `t_s`: seconds since the first ESG sample the service saw, which is the scenario epoch
 //!   when the service starts before the simulator; `t_ns`: the sample's absolute UTC ns, for
 //!   exact joins with `truth.csv`.
 //! - `mode`: the mode code (0 init, 1 calibration, 2 correction), so every column is numeric.
 //! - `nis`: of the last update; `degraded`: 1 when the row's heading was HEADING_DEGRADED.
+//! - `roll_rad` … `sigma_pitch_rad`: the vertical the step used (docs/vertical.md); last, so
+//!   that a reader of the older 48-column files finds every other column where it was.
 //! - Numbers in shortest round-trip form (the file is exact), exponent notation outside
 //!   [1e-5, 1e16).
 //!
@@ -18,7 +21,7 @@
 //!
 //! ```
 //! use ssgc_service::files::estimate_csv::COLUMNS;
-//! assert_eq!(COLUMNS.len(), 48);
+//! assert_eq!(COLUMNS.len(), 52);
 //! assert_eq!(&COLUMNS[..3], &["t_s", "t_ns", "mode"]);
 //! assert_eq!(COLUMNS[26], "sigma_k0");
 //! ```
@@ -28,10 +31,11 @@ use std::fs::File;
 use std::path::{Path, PathBuf};
 
 use crate::core::estimator::EstimateSnapshot;
+use crate::core::inputs::VerticalSolution;
 use esg_model::names::{join, PARAMETER_NAMES};
 
 /// Column names, in the order written.
-pub const COLUMNS: [&str; 48] = join(&[
+pub const COLUMNS: [&str; 52] = join(&[
     &[
         "t_s",
         "t_ns",
@@ -45,7 +49,13 @@ pub const COLUMNS: [&str; 48] = join(&[
     &PARAMETER_NAMES,
     &esg_model::parameter_names!("sigma_"),
     &["z1", "z2", "nis", "degraded"],
+    &VERTICAL_COLUMNS,
 ]);
+
+/// The vertical's columns, at the end of [`COLUMNS`] (files written before them end at
+/// `degraded`).
+pub const VERTICAL_COLUMNS: [&str; 4] =
+    ["roll_rad", "pitch_rad", "sigma_roll_rad", "sigma_pitch_rad"];
 
 /// How often buffered rows are flushed, monotonic ns.
 pub const FLUSH_INTERVAL_NS: u64 = 10_000_000_000;
@@ -86,6 +96,8 @@ pub struct EstimateRow<'a> {
     pub heading_sigma: f64,
     /// The heading was degraded (HEADING_DEGRADED, not VALID).
     pub degraded: bool,
+    /// The vertical of the step.
+    pub vertical: VerticalSolution,
     /// The estimate.
     pub snapshot: &'a EstimateSnapshot,
 }
@@ -137,6 +149,10 @@ impl EstimateCsv {
         }
         self.put(field.float(s.nis))?;
         self.put(field.integer(u64::from(row.degraded)))?;
+        let v = &row.vertical;
+        for x in [v.roll, v.pitch, v.sigma_roll, v.sigma_pitch] {
+            self.put(field.float(x))?;
+        }
         self.writer
             .write_record(None::<&[u8]>)
             .map_err(|e| self.error(e.into()))
@@ -254,6 +270,12 @@ mod tests {
             heading: 0.523_598_775_598_298_8,
             heading_sigma: 2.9e-6,
             degraded: false,
+            vertical: VerticalSolution {
+                roll: -0.087_266_462_599_716_48,
+                pitch: 0.017_453_292_519_943_295,
+                sigma_roll: 1.454_441_043_328_608_e-4,
+                sigma_pitch: 2.5e-6,
+            },
             snapshot: &snapshot,
         };
         csv.write(&row).unwrap();
@@ -275,6 +297,13 @@ mod tests {
         assert_eq!(get("k4"), "3.72");
         assert_eq!(get("z1"), "NaN");
         assert_eq!(get("z2").parse::<f64>().unwrap(), -1.5e-12);
+        assert_eq!(get("degraded"), "0");
+        assert_eq!(&COLUMNS[48..], &VERTICAL_COLUMNS);
+        assert_eq!(get("roll_rad").parse::<f64>().unwrap(), row.vertical.roll);
+        assert_eq!(get("pitch_rad").parse::<f64>().unwrap(), row.vertical.pitch);
+        let sigma_roll = get("sigma_roll_rad").parse::<f64>().unwrap();
+        assert_eq!(sigma_roll, row.vertical.sigma_roll);
+        assert_eq!(get("sigma_pitch_rad"), "2.5e-6");
         assert!(lines.next().is_none());
     }
 }

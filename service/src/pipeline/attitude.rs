@@ -9,6 +9,9 @@
 //! | sample rejected | the last one held | — (`HEADING_UNAVAILABLE` if none yet) |
 //! | ESG outage | the last one held | `ESG_STALE` (…) |
 //!
+//! Roll, pitch and their σ are those of the step's vertical ([`crate::pipeline::vertical`]);
+//! `IMU_STALE` is added by the pipeline when the step had no IMU sample of its time.
+//!
 //! Every one carries `SIMULATED` when the ESG sample it answers (or the last accepted one) was
 //! simulated.
 //!
@@ -25,6 +28,7 @@
 use bus_schema::{AttitudeSolution, EsgSample};
 
 use crate::core::estimator::StepOutput;
+use crate::core::inputs::VerticalSolution;
 
 /// What the service last knew: repeated when it has nothing new.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -37,6 +41,10 @@ pub struct Held {
     pub pitch: f64,
     /// Roll, rad.
     pub roll: f64,
+    /// σ of the pitch, rad (NaN before the first accepted sample).
+    pub pitch_sigma: f64,
+    /// σ of the roll, rad.
+    pub roll_sigma: f64,
     /// Mode code.
     pub mode: u32,
     /// Time of validity of the last accepted sample, UTC ns.
@@ -56,6 +64,8 @@ impl Default for Held {
             heading_sigma: f64::NAN,
             pitch: 0.0,
             roll: 0.0,
+            pitch_sigma: f64::NAN,
+            roll_sigma: f64::NAN,
             mode: bus_schema::MODE_INIT,
             t_ns: 0,
             source_seq: 0,
@@ -66,10 +76,13 @@ impl Default for Held {
 }
 
 impl Held {
-    /// Remembers the accepted `sample` (its attitude source) in `mode`.
-    pub fn accept(&mut self, sample: &EsgSample, mode: u32) {
-        self.pitch = sample.pitch_rad;
-        self.roll = sample.roll_rad;
+    /// Remembers the accepted `sample` (its attitude source) and its step's `vertical` in
+    /// `mode`.
+    pub fn accept(&mut self, sample: &EsgSample, mode: u32, vertical: &VerticalSolution) {
+        self.pitch = vertical.pitch;
+        self.roll = vertical.roll;
+        self.pitch_sigma = vertical.sigma_pitch;
+        self.roll_sigma = vertical.sigma_roll;
         self.mode = mode;
         self.t_ns = sample.t_ns;
         self.source_seq = sample.seq;
@@ -98,6 +111,8 @@ impl Held {
             heading_sigma_rad: self.heading_sigma,
             pitch_rad: self.pitch,
             roll_rad: self.roll,
+            pitch_sigma_rad: self.pitch_sigma,
+            roll_sigma_rad: self.roll_sigma,
             mode: self.mode,
             flags,
             source_seq: self.source_seq,
@@ -117,14 +132,22 @@ impl Held {
     }
 }
 
-/// The solution of a solved step.
-pub fn solved(sample: &EsgSample, out: &StepOutput, mode: u32, flags: u32) -> AttitudeSolution {
+/// The solution of a solved step (its roll and pitch are the core's, those of `vertical`).
+pub fn solved(
+    sample: &EsgSample,
+    out: &StepOutput,
+    vertical: &VerticalSolution,
+    mode: u32,
+    flags: u32,
+) -> AttitudeSolution {
     AttitudeSolution {
         t_ns: sample.t_ns,
         heading_rad: out.heading,
         heading_sigma_rad: out.heading_sigma,
         pitch_rad: out.pitch,
         roll_rad: out.roll,
+        pitch_sigma_rad: vertical.sigma_pitch,
+        roll_sigma_rad: vertical.sigma_roll,
         mode,
         flags: if out.degraded {
             (flags | AttitudeSolution::HEADING_DEGRADED) & !AttitudeSolution::VALID
@@ -139,13 +162,20 @@ pub fn solved(sample: &EsgSample, out: &StepOutput, mode: u32, flags: u32) -> At
 }
 
 /// The solution of an accepted sample without a heading (INIT, no triad).
-pub fn unavailable(sample: &EsgSample, mode: u32, flags: u32) -> AttitudeSolution {
+pub fn unavailable(
+    sample: &EsgSample,
+    vertical: &VerticalSolution,
+    mode: u32,
+    flags: u32,
+) -> AttitudeSolution {
     AttitudeSolution {
         t_ns: sample.t_ns,
         heading_rad: f64::NAN,
         heading_sigma_rad: f64::NAN,
-        pitch_rad: sample.pitch_rad,
-        roll_rad: sample.roll_rad,
+        pitch_rad: vertical.pitch,
+        roll_rad: vertical.roll,
+        pitch_sigma_rad: vertical.sigma_pitch,
+        roll_sigma_rad: vertical.sigma_roll,
         mode,
         flags: (flags | AttitudeSolution::HEADING_UNAVAILABLE | simulated(sample))
             & !AttitudeSolution::VALID,

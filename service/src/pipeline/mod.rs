@@ -1,11 +1,12 @@
 //! The per-sample path of the service, with no bus, no clock and no file inside: samples (ESG,
-//! aiding), deadlines and control requests go in, each with the caller's `now_ns`; what is to
+//! aiding, IMU), deadlines and control requests go in, each with the caller's `now_ns`; what is to
 //! be published or written comes out through a [`Sink`]. The process shell feeds it from the
 //! bus with CLOCK_MONOTONIC; the in-process drive and the tests feed it from the simulator
 //! library; a replay or another sensor can feed it the same way.
 //!
 //! For every ESG sample [`Pipeline::esg`]: validate it and follow the producer's time base
-//! (order, gaps, jumps, a restarted publisher), hand the due aiding to the core, step the core
+//! (order, gaps, jumps, a restarted publisher), give the vertical the IMU samples up to its
+//! time (paired by time of validity), hand the due aiding to the core, step the core
 //! (timed by the [`Stopwatch`]), then give the sink the attitude, at a step that applied aiding
 //! the estimate row, a view of the step, and a checkpoint when one is due. At the switch to
 //! correction the calibration goes to the sink to be saved (ALGORITHMS.md §5.1).
@@ -15,7 +16,9 @@
 //! | [`settings`] | config, calibration → the core's tuning, start mode and a-priori values |
 //! | [`convert`] | bus payloads → core inputs |
 //! | [`aiding_queue`] | aiding held until the working step it belongs to |
-//! | [`staleness`] | ESG/aiding outages: `*_STALE` flags, counted and logged once per outage |
+//! | [`imu_pairing`] | IMU samples held until the ESG step of their time of validity |
+//! | [`vertical`] | where a step's roll and pitch (and their σ) come from |
+//! | [`staleness`] | ESG/aiding/IMU outages: `*_STALE` flags, counted and logged once per outage |
 //! | [`time_base`] | ESG order checks; jumps of the producer's clock (restart, stepped clock) |
 //! | [`modes`] | mode and mode reason, the timed switch to correction, mode-change logs |
 //! | [`attitude`] | the `AttitudeSolution` of a step, a rejected sample or an outage |
@@ -66,23 +69,27 @@ pub mod control;
 pub mod convert;
 pub mod cycle_stats;
 pub mod heading_rate;
+pub mod imu_pairing;
 pub mod modes;
 pub mod settings;
 pub mod staleness;
 pub mod status;
 pub mod time_base;
+pub mod vertical;
 
 use heading_rate::HeadingRate;
+use imu_pairing::ImuPairing;
+use vertical::Vertical;
 
 use bus_schema::{
-    AidingSample, AttitudeSolution, ControlRequest, ControlResponse, EsgSample, RejectReason,
-    SequenceTracker, StatusSample, ValidationError,
+    AidingSample, AttitudeSolution, ControlRequest, ControlResponse, EsgSample, ImuSample,
+    RejectReason, SequenceTracker, StatusSample, ValidationError,
 };
 
 use crate::core::estimator::{
     Estimator, Mode, ModeChange, Prior, SigmaDeferred, StartMode, StateError, StepError, StepOutput,
 };
-use crate::core::inputs::EsgInput;
+use crate::core::inputs::{EsgInput, VerticalSolution};
 use crate::files::checkpoint::Checkpoint;
 use crate::files::estimate_csv::EstimateRow;
 use crate::files::{Calibration, CalibrationError, ServiceConfig};
@@ -90,7 +97,7 @@ use aiding_queue::AidingQueue;
 use attitude::Held;
 use checkpoints::CheckpointSchedule;
 use control::Decision;
-use convert::{aiding_input, esg_input};
+use convert::{aiding_input, esg_input, imu_input};
 use cycle_stats::CycleStats;
 use esg_model::drift_model::HarmonicDriftModel;
 use modes::ModeTracker;
@@ -204,6 +211,16 @@ pub struct Pipeline<W: Stopwatch = NoStopwatch> {
     updates: CycleStats,
     esg_outage: Staleness,
     aiding_outage: Staleness,
+    /// Where roll and pitch come from.
+    vertical: Vertical,
+    /// IMU samples waiting for the ESG step of their time.
+    imu: ImuPairing,
+    imu_seq: SequenceTracker,
+    imu_origin: Option<u128>,
+    /// `t_ns` of the first IMU sample on this time base: a later ESG step should have one.
+    imu_since_t_ns: Option<u64>,
+    /// Stale once an IMU was seen and then went silent for the ESG deadline.
+    imu_outage: Staleness,
     first_t_ns: Option<u64>,
     checkpoint: Option<CheckpointSchedule>,
     start_ns: u64,
@@ -240,6 +257,12 @@ impl<W: Stopwatch> Pipeline<W> {
             modes: ModeTracker::new(config.filter.switch_to_correction_at_s),
             esg_outage: Staleness::new("ESG", config.esg_deadline_ns()),
             aiding_outage: Staleness::new("aiding", config.aiding_deadline_ns()),
+            imu_outage: Staleness::new("IMU", config.esg_deadline_ns()),
+            vertical: Vertical::from_config(&config),
+            imu: ImuPairing::default(),
+            imu_seq: SequenceTracker::new(),
+            imu_origin: None,
+            imu_since_t_ns: None,
             esg_time: TimeBase::new(
                 config.working_period_ns(),
                 config.runtime.time_resync_samples,
@@ -389,6 +412,42 @@ impl<W: Stopwatch> Pipeline<W> {
         Ok(())
     }
 
+    /// True while the shell should take another `ssgc/imu` sample before the ESG step of
+    /// `t_ns` (u64::MAX between ESG samples): see [`imu_pairing`].
+    #[inline]
+    pub fn wants_imu(&self, t_ns: u64) -> bool {
+        self.imu.wants(t_ns)
+    }
+
+    /// An IMU sample from the publisher `origin` that arrived at `now_ns`: validated,
+    /// sequenced and held until the ESG step of its time of validity; a rejection is counted
+    /// and returned.
+    pub fn imu(&mut self, s: &ImuSample, origin: u128, now_ns: u64) -> Result<(), ValidationError> {
+        self.imu_outage.arrived(now_ns);
+        if self.imu_origin.replace(origin).is_some_and(|o| o != origin) {
+            tracing::info!("new publisher on ssgc/imu: its sequence starts afresh");
+            self.imu_seq.reset();
+        }
+        let gap = match s
+            .validate()
+            .and_then(|()| self.imu_seq.check(s.seq, s.t_ns))
+        {
+            Ok(gap) => gap,
+            Err(e) => {
+                self.reject("IMU", s.seq, &e);
+                return Err(e);
+            }
+        };
+        self.counters.imu_missed += gap;
+        self.counters.imu_processed += 1;
+        self.imu_since_t_ns.get_or_insert(s.t_ns);
+        if let Some(old) = self.imu.push(imu_input(s)) {
+            self.vertical.on_imu(&old);
+            self.counters.imu_unpaired += 1;
+        }
+        Ok(())
+    }
+
     /// An ESG sample from the publisher `origin` that arrived at `now_ns` (see the module
     /// documentation). `Ok(Err(e))`: rejected and counted (a duplicate gets no attitude: the
     /// original was answered); `Err`: the sink's error.
@@ -436,7 +495,9 @@ impl<W: Stopwatch> Pipeline<W> {
         let elapsed_ns = s.t_ns.saturating_sub(first);
         let t_s = elapsed_ns as f64 * 1e-9;
         self.modes.timed_switch(&mut self.est, elapsed_ns);
-        let (result, sigma, applied) = self.timed_step(s, across_jump && !restart);
+        let (paired, imu_missing) = self.take_imu(s.t_ns, now_ns);
+        let vertical = self.vertical.solution(&esg_input(s), paired);
+        let (result, sigma, applied) = self.timed_step(s, &vertical, across_jump && !restart);
         self.modes.observe(self.est.mode(), t_s);
         if let Ok(StepOutput {
             mode_change:
@@ -456,7 +517,7 @@ impl<W: Stopwatch> Pipeline<W> {
                 self.log_step(out, sigma, t_s);
             }
         }
-        let solution = self.solution(s, &result, sigma);
+        let solution = self.solution(s, &result, sigma, &vertical, imu_missing);
         let solution = self.heading_rate.apply(solution);
         sink.attitude(&solution)?;
         if applied {
@@ -469,6 +530,7 @@ impl<W: Stopwatch> Pipeline<W> {
                 heading: out.map_or(f64::NAN, |o| o.heading),
                 heading_sigma: out.map_or(f64::NAN, |_| sigma),
                 degraded: out.is_some_and(|o| o.degraded),
+                vertical,
                 snapshot: &snapshot,
             })?;
         }
@@ -493,6 +555,7 @@ impl<W: Stopwatch> Pipeline<W> {
         if !self.esg_outage.deadline_passed(now_ns) {
             return Ok(());
         }
+        self.imu_outage.deadline_passed(now_ns);
         let mut a = self.held.solution(self.stale_flags());
         let silent_s = self
             .esg_outage
@@ -549,6 +612,9 @@ impl<W: Stopwatch> Pipeline<W> {
             counters: &self.counters,
             esg_stale_events: self.esg_outage.events(),
             aiding_stale_events: self.aiding_outage.events(),
+            imu_stale_events: self.imu_outage.events(),
+            vertical_source: self.vertical.source(),
+            held: &self.held,
             steps: &self.steps,
             updates: &self.updates,
             snapshot: &snapshot,
@@ -593,6 +659,17 @@ impl<W: Stopwatch> Pipeline<W> {
             self.steps,
             self.updates
         );
+        if self.imu_outage.seen() {
+            tracing::info!(
+                "IMU: {} samples processed, {} missed, {} unpaired, {} ESG steps without one, \
+                 {} outages",
+                c.imu_processed,
+                c.imu_missed,
+                c.imu_unpaired,
+                c.esg_without_imu,
+                self.imu_outage.events()
+            );
+        }
     }
 
     /// Hands the due aiding to the core and runs its step, timed; the result, its heading σ
@@ -601,13 +678,17 @@ impl<W: Stopwatch> Pipeline<W> {
     fn timed_step(
         &mut self,
         s: &EsgSample,
+        vertical: &VerticalSolution,
         across_jump: bool,
     ) -> (Result<StepOutput<SigmaDeferred>, StepError>, f64, bool) {
         while let Some(aid) = self.aiding.pop_due(s.t_ns) {
+            self.vertical.on_aiding(&aid);
             self.est.aiding(&aid);
             self.aiding_in_core = true;
         }
-        let input = esg_input(s);
+        let mut input = esg_input(s);
+        input.roll = vertical.roll;
+        input.pitch = vertical.pitch;
         self.last_input = Some(input);
         let start = self.stopwatch.now_ns();
         let (result, mut sigma) = if across_jump {
@@ -684,28 +765,55 @@ impl<W: Stopwatch> Pipeline<W> {
         }
     }
 
+    /// The IMU samples up to the ESG step of `t_ns` to the vertical, in order; whether the
+    /// one of `t_ns` was among them, and whether it is missing (the IMU stream began at or
+    /// before `t_ns`). Counts the samples that met no step and the steps without their sample.
+    #[inline]
+    fn take_imu(&mut self, t_ns: u64, now_ns: u64) -> (bool, bool) {
+        let mut paired = false;
+        while let Some(imu) = self.imu.pop_at_or_before(t_ns) {
+            if imu.t_ns == t_ns {
+                paired = true;
+            } else {
+                self.counters.imu_unpaired += 1;
+            }
+            self.vertical.on_imu(&imu);
+        }
+        let missing = !paired && self.imu_since_t_ns.is_some_and(|since| since <= t_ns);
+        if missing {
+            self.counters.esg_without_imu += 1;
+            self.imu_outage.deadline_passed(now_ns);
+        }
+        (paired, missing)
+    }
+
     /// The attitude answering an accepted sample after its step.
     fn solution(
         &mut self,
         s: &EsgSample,
         result: &Result<StepOutput<SigmaDeferred>, StepError>,
         sigma: f64,
+        vertical: &VerticalSolution,
+        imu_missing: bool,
     ) -> AttitudeSolution {
         let mut flags = self.stale_flags();
         if self.over_budget {
             flags |= AttitudeSolution::DEADLINE_MISSED;
+        }
+        if imu_missing {
+            flags |= AttitudeSolution::IMU_STALE;
         }
         let mode = self.est.mode().code();
         match result {
             Ok(out) => {
                 let out = out.with_sigma(sigma);
                 self.counters.esg_processed += 1;
-                self.held.accept(s, mode);
+                self.held.accept(s, mode, vertical);
                 self.held.solved(&out);
                 if out.reference_stale {
                     flags |= AttitudeSolution::AIDING_STALE;
                 }
-                attitude::solved(s, &out, mode, flags)
+                attitude::solved(s, &out, vertical, mode, flags)
             }
             Err(StepError::TimeNotIncreasing { t_ns, last_ns }) => {
                 let e = ValidationError::TimeBackwards {
@@ -717,7 +825,7 @@ impl<W: Stopwatch> Pipeline<W> {
             }
             Err(e) => {
                 self.counters.esg_processed += 1;
-                self.held.accept(s, mode);
+                self.held.accept(s, mode, vertical);
                 if let StepError::Triad(t) = e {
                     self.counters.no_triad += 1;
                     if self.counters.no_triad.is_power_of_two() {
@@ -728,7 +836,7 @@ impl<W: Stopwatch> Pipeline<W> {
                         );
                     }
                 }
-                attitude::unavailable(s, mode, flags)
+                attitude::unavailable(s, vertical, mode, flags)
             }
         }
     }
@@ -799,6 +907,13 @@ impl<W: Stopwatch> Pipeline<W> {
         }
         self.aiding.retain_at_or_before(previous);
         self.aiding_seq.reset();
+        // The IMU follows the ESG onto the new time base: what it held belongs to the old one.
+        while let Some(imu) = self.imu.pop() {
+            self.vertical.on_imu(&imu);
+            self.counters.imu_unpaired += 1;
+        }
+        self.imu_seq.reset();
+        self.imu_since_t_ns = None;
         if let Some(a) = self.aiding_behind.take() {
             let period = self.config.measurement_period_ns();
             let near = a.t_ns.abs_diff(s.t_ns) <= period;
@@ -910,6 +1025,9 @@ impl<W: Stopwatch> Pipeline<W> {
         }
         if self.aiding_outage.is_stale() {
             flags |= AttitudeSolution::AIDING_STALE;
+        }
+        if self.imu_outage.is_stale() {
+            flags |= AttitudeSolution::IMU_STALE;
         }
         flags
     }

@@ -13,9 +13,10 @@
 //! assert_eq!(counters.rejected[RejectReason::NonFinite.index()], 1);
 //! ```
 
-use bus_schema::{RejectReason, StatusSample};
+use bus_schema::{RejectReason, StatusSample, VerticalSource};
 
 use crate::core::estimator::EstimateSnapshot;
+use crate::pipeline::attitude::Held;
 use crate::pipeline::cycle_stats::CycleStats;
 
 /// Event counters of a run.
@@ -40,6 +41,14 @@ pub struct Counters {
     pub clock_jumps: u64,
     /// Filter restarts for a jump or gap too large to bridge (`runtime.max_bridge_s`); logged.
     pub filter_restarts: u64,
+    /// IMU samples accepted.
+    pub imu_processed: u64,
+    /// IMU samples missed (sequence gaps).
+    pub imu_missed: u64,
+    /// Accepted IMU samples that met no ESG step of their time.
+    pub imu_unpaired: u64,
+    /// ESG steps without the IMU sample of their time, once an IMU was seen.
+    pub esg_without_imu: u64,
 }
 
 impl Counters {
@@ -68,6 +77,12 @@ pub struct StatusInputs<'a> {
     pub esg_stale_events: u64,
     /// Aiding outages so far.
     pub aiding_stale_events: u64,
+    /// IMU outages so far.
+    pub imu_stale_events: u64,
+    /// Where roll and pitch come from.
+    pub vertical_source: VerticalSource,
+    /// The last accepted sample (its vertical).
+    pub held: &'a Held,
     /// Cycle times of the prediction steps (no aiding message applied).
     pub steps: &'a CycleStats,
     /// Cycle times of the steps that applied an aiding message.
@@ -115,6 +130,16 @@ pub fn status_sample(i: &StatusInputs<'_>) -> StatusSample {
         innovation_z: s.innovations,
         nis: s.nis,
         clock_jumps: c.clock_jumps,
+        imu_processed: c.imu_processed,
+        imu_missed: c.imu_missed,
+        imu_stale_events: i.imu_stale_events,
+        imu_unpaired: c.imu_unpaired,
+        esg_without_imu: c.esg_without_imu,
+        roll_rad: i.held.roll,
+        pitch_rad: i.held.pitch,
+        roll_sigma_rad: i.held.roll_sigma,
+        pitch_sigma_rad: i.held.pitch_sigma,
+        vertical_source: i.vertical_source as u32,
         ..StatusSample::default()
     }
 }

@@ -206,3 +206,168 @@ fn deferring_the_sigma_changes_no_row_and_no_state() {
     // Deferred: the attitudes between the rows carry no σ.
     assert!(lean.1[50].is_nan() && full.1[50].is_finite());
 }
+
+/// An IMU sample of time `t_ns` (resting: gravity only).
+fn imu_at(seq: u64, t_ns: u64) -> ImuSample {
+    ImuSample {
+        seq,
+        t_ns,
+        interval_ns: 10_000_000,
+        delta_v_mps: [0.0, 0.0, -0.098],
+        ..ImuSample::default()
+    }
+}
+
+#[test]
+fn imu_samples_pair_by_time_and_a_missing_one_is_flagged() {
+    let mut p = pipeline();
+    let mut sink = Files {
+        calibration_out: PathBuf::new(),
+        attitudes: vec![],
+        rows: 0,
+    };
+    let mut sim = Feed::new().0;
+    let mut imu_seq = 0;
+    for k in 0..300u64 {
+        let step = sim.next().unwrap();
+        let now = k * 10_000_000;
+        let e = EsgSample {
+            seq: k,
+            ..esg_sample(&step.esg)
+        };
+        if let Some(a) = &step.aiding {
+            let a = AidingSample {
+                seq: k,
+                ..aiding_sample(a)
+            };
+            p.aiding(&a, 1, now).unwrap();
+        }
+        // As the simulator: no increment before the second instant. Step 100's is missing;
+        // step 150 brings the sample of 151 early too; step 200's ESG sample is lost.
+        let imus: &[u64] = match k {
+            0 | 100 | 151 => &[],
+            150 => &[150, 151],
+            _ => &[k],
+        };
+        for &i in imus {
+            let t = e.t_ns + (i - k) * 10_000_000;
+            assert!(p.wants_imu(e.t_ns) || i != k);
+            p.imu(&imu_at(imu_seq, t), 1, now).unwrap();
+            imu_seq += 1;
+        }
+        assert!(!p.wants_imu(e.t_ns) || imus.is_empty());
+        if k == 200 {
+            continue;
+        }
+        p.esg(&e, 1, now, &mut sink).unwrap().unwrap();
+    }
+    let stale: Vec<u64> = sink
+        .attitudes
+        .iter()
+        .filter(|a| a.has(AttitudeSolution::IMU_STALE))
+        .map(|a| a.source_seq)
+        .collect();
+    assert_eq!(stale, [100]);
+    let c = p.counters();
+    assert_eq!(
+        (
+            c.imu_processed,
+            c.imu_missed,
+            c.imu_unpaired,
+            c.esg_without_imu
+        ),
+        (298, 0, 1, 1)
+    );
+    assert_eq!(c.esg_missed, 1);
+    // The given vertical: the sample's roll and pitch, σ = noise.roll_pitch_noise_arcsec.
+    let sigma = (30.0f64 / 3600.0).to_radians();
+    let a = &sink.attitudes[120];
+    assert_eq!(a.roll_sigma_rad, sigma);
+    assert_eq!(a.pitch_sigma_rad, sigma);
+    let status = p.status(3_000_000_000);
+    assert_eq!(
+        status.vertical_source,
+        bus_schema::VerticalSource::Given as u32
+    );
+    assert_eq!((status.imu_processed, status.imu_unpaired), (298, 1));
+    assert_eq!(status.roll_sigma_rad, sigma);
+}
+
+#[test]
+fn a_silent_imu_is_stale_until_it_resumes_and_never_before_the_first() {
+    let mut p = pipeline();
+    let mut sink = Files {
+        calibration_out: PathBuf::new(),
+        attitudes: vec![],
+        rows: 0,
+    };
+    let mut sim = Feed::new().0;
+    let mut imu_seq = 0;
+    for k in 0..120u64 {
+        let step = sim.next().unwrap();
+        let now = k * 10_000_000;
+        let e = EsgSample {
+            seq: k,
+            ..esg_sample(&step.esg)
+        };
+        if let Some(a) = &step.aiding {
+            let a = AidingSample {
+                seq: k,
+                ..aiding_sample(a)
+            };
+            p.aiding(&a, 1, now).unwrap();
+        }
+        // Silent before step 10 (a given run until then), from 50 to 79.
+        if k >= 10 && !(50..80).contains(&k) {
+            p.imu(&imu_at(imu_seq, e.t_ns), 1, now).unwrap();
+            imu_seq += 1;
+        }
+        p.esg(&e, 1, now, &mut sink).unwrap().unwrap();
+    }
+    let flagged = |k: usize| sink.attitudes[k].has(AttitudeSolution::IMU_STALE);
+    assert!(
+        (0..50).all(|k| !flagged(k)),
+        "no flag before or while the IMU comes"
+    );
+    assert!((50..80).all(flagged) && (80..120).all(|k| !flagged(k)));
+    let status = p.status(1_200_000_000);
+    assert_eq!(status.imu_stale_events, 1);
+    assert_eq!(status.esg_without_imu, 30);
+    assert_eq!(status.imu_missed, 0); // seq has no gap: the samples were never published
+}
+
+#[test]
+fn the_given_vertical_ignores_the_imu() {
+    let run = |with_imu: bool| {
+        let mut p = pipeline();
+        let mut sink = Files {
+            calibration_out: PathBuf::new(),
+            attitudes: vec![],
+            rows: 0,
+        };
+        let mut sim = Feed::new().0;
+        for k in 0..300u64 {
+            let step = sim.next().unwrap();
+            let e = EsgSample {
+                seq: k,
+                ..esg_sample(&step.esg)
+            };
+            if let Some(a) = &step.aiding {
+                let a = AidingSample {
+                    seq: k,
+                    ..aiding_sample(a)
+                };
+                p.aiding(&a, 1, 0).unwrap();
+            }
+            if with_imu && k > 0 {
+                p.imu(&imu_at(k, e.t_ns), 1, 0).unwrap();
+            }
+            p.esg(&e, 1, 0, &mut sink).unwrap().unwrap();
+        }
+        (
+            format!("{:?}", sink.attitudes),
+            format!("{:?}", p.estimator()),
+        )
+    };
+    assert_eq!(run(false), run(true));
+}

@@ -1,5 +1,5 @@
-//! The service's node and ports, opened with the QoS of `bus_schema`: it subscribes `ssgc/esg`
-//! and `ssgc/aiding` (never `ssgc/truth`), publishes `ssgc/attitude` and `ssgc/status` with a
+//! The service's node and ports, opened with the QoS of `bus_schema`: it subscribes `ssgc/esg`,
+//! `ssgc/aiding` and `ssgc/imu` (never `ssgc/truth`), publishes `ssgc/attitude` and `ssgc/status` with a
 //! notification on their event services, and serves `ssgc/control`. The listeners that wake a
 //! WaitSet are opened only by the strategies that wait on one ([`Listeners`]).
 //!
@@ -17,7 +17,7 @@
 //! ```
 
 use bus_schema::ports::{self, ControlServer, OpenError, PubSubService};
-use bus_schema::{qos, AidingSample, AttitudeSolution, EsgSample, StatusSample};
+use bus_schema::{qos, AidingSample, AttitudeSolution, EsgSample, ImuSample, StatusSample};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
@@ -61,6 +61,8 @@ pub struct Bus {
     pub esg: Subscriber<ipc::Service, EsgSample, ()>,
     /// `ssgc/aiding` (lossless).
     pub aiding: Subscriber<ipc::Service, AidingSample, ()>,
+    /// `ssgc/imu` (lossless; published only by an IMU grade, read before each ESG step).
+    pub imu: Subscriber<ipc::Service, ImuSample, ()>,
     /// `ssgc/attitude` (history 1).
     pub attitude: Publisher<ipc::Service, AttitudeSolution, ()>,
     /// `ssgc/attitude/event`.
@@ -75,6 +77,8 @@ pub struct Bus {
     pub esg_service: PubSubService<ipc::Service, EsgSample>,
     /// The `ssgc/aiding` service.
     pub aiding_service: PubSubService<ipc::Service, AidingSample>,
+    /// The `ssgc/imu` service.
+    pub imu_service: PubSubService<ipc::Service, ImuSample>,
     node: Node<ipc::Service>,
 }
 
@@ -101,9 +105,12 @@ impl Bus {
         let esg = ports::subscriber(&esg_service)?;
         let aiding_service = ports::open::<_, AidingSample>(&node)?;
         let aiding = ports::subscriber(&aiding_service)?;
+        let imu_service = ports::open::<_, ImuSample>(&node)?;
+        let imu = ports::subscriber(&imu_service)?;
         Ok(Bus {
             esg,
             aiding,
+            imu,
             attitude,
             attitude_event,
             status,
@@ -111,6 +118,7 @@ impl Bus {
             control,
             esg_service,
             aiding_service,
+            imu_service,
             node,
         })
     }

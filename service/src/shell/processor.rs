@@ -1,8 +1,8 @@
 //! The bus around the [`Pipeline`], the same whatever the wait strategy. One cycle:
 //!
-//! 1. while an ESG sample is available (at most [`MAX_BATCH`]): take it, drain `ssgc/aiding` into the pipeline, then
-//!    give it the ESG sample; its attitude is published, its estimate row written, its
-//!    checkpoint saved;
+//! 1. while an ESG sample is available (at most [`MAX_BATCH`]): take it, drain `ssgc/aiding` into the pipeline,
+//!    take `ssgc/imu` up to the sample's time, then give it the ESG sample; its attitude is
+//!    published, its estimate row written, its checkpoint saved;
 //! 2. a reported ESG deadline → the pipeline's `ESG_STALE` attitude during an outage; a
 //!    reported aiding deadline → `AIDING_STALE` on the following attitudes;
 //! 3. control requests; 4. the status when due; 5. late joiners (`update_connections`) and the
@@ -14,7 +14,9 @@
 //! The aiding is drained *after* the ESG sample is taken: a producer publishes the aiding of a
 //! step before its ESG sample, so once the ESG sample is here its aiding is too, and the core
 //! sees the same sequence whatever the timing (draining before the ESG `receive` would race
-//! with a producer publishing both in between).
+//! with a producer publishing both in between). The IMU sample of a step is published before
+//! its ESG sample too; `ssgc/imu` is read only while the pipeline wants more for the step
+//! (`Pipeline::wants_imu`), so it never runs ahead of the ESG samples being processed.
 
 use std::path::PathBuf;
 
@@ -57,6 +59,7 @@ pub struct Processor {
     /// The publishers `ssgc/esg` and `ssgc/aiding` are taken from (one producer per stream).
     esg_origin: OriginLock,
     aiding_origin: OriginLock,
+    imu_origin: OriginLock,
     /// The last [`Processor::poll_inputs`] stopped at [`MAX_BATCH`]: samples may be waiting.
     backlog: bool,
 }
@@ -116,6 +119,7 @@ impl Processor {
             },
             esg_origin: OriginLock::default(),
             aiding_origin: OriginLock::default(),
+            imu_origin: OriginLock::default(),
             backlog: false,
         }
     }
@@ -194,6 +198,7 @@ impl Processor {
             })?;
             self.drain_aiding(bus)?;
             let Some(sample) = received else {
+                self.take_imu(bus, u64::MAX)?;
                 return Ok(taken);
             };
             let (origin, esg) = (sample.origin(), *sample.payload());
@@ -207,6 +212,7 @@ impl Processor {
                 self.pipeline.reject_foreign("ESG", esg.seq);
                 continue; // not ours: nothing answered, nothing changed
             }
+            self.take_imu(bus, esg.t_ns)?;
             let mut sink = BusSink {
                 bus,
                 out: &mut self.out,
@@ -272,6 +278,32 @@ impl Processor {
         }
     }
 
+    /// Takes `ssgc/imu` into the pipeline while it wants more for the ESG step of `t_ns`.
+    fn take_imu(&mut self, bus: &Bus, t_ns: u64) -> Result<(), BusError> {
+        while self.pipeline.wants_imu(t_ns) {
+            let received = bus.imu.receive().map_err(|source| BusError::Receive {
+                service: bus_schema::qos::IMU_SERVICE,
+                source,
+            })?;
+            let Some(sample) = received else {
+                return Ok(());
+            };
+            let (origin, s) = (sample.origin(), *sample.payload());
+            drop(sample);
+            if !self
+                .imu_origin
+                .check_on(&bus.imu_service, origin)
+                .is_accepted()
+            {
+                self.pipeline.reject_foreign("IMU", s.seq);
+                continue;
+            }
+            // A rejection is counted and logged by the pipeline.
+            let _ = self.pipeline.imu(&s, origin.value(), monotonic_ns());
+        }
+        Ok(())
+    }
+
     /// Answers every pending control request.
     fn serve_control(&mut self, bus: &Bus) -> Result<(), BusError> {
         loop {
@@ -301,6 +333,7 @@ impl Processor {
         status.publish_mono_ns = now;
         status.esg_source = self.esg_origin.source();
         status.aiding_source = self.aiding_origin.source();
+        status.imu_source = self.imu_origin.source();
         bus.status
             .send_copy(status)
             .map_err(|source| BusError::Send {

@@ -1,0 +1,93 @@
+//! The place vertical a working step uses: where roll and pitch (and their σ) come from.
+//!
+//! [`Vertical::Given`] takes them from the ESG sample (`EsgSample::roll_rad`, `pitch_rad`)
+//! with the configured white σ (`noise.roll_pitch_noise_arcsec`), and ignores the IMU and the
+//! aiding. The IMU vertical filter (docs/vertical.md §4) is another variant of this enum: it
+//! takes every IMU sample in time order ([`Vertical::on_imu`]), every aiding message at the
+//! step that applies it ([`Vertical::on_aiding`]), and answers [`Vertical::solution`] at each
+//! ESG step; `paired` says whether the IMU sample of the step's `t_ns` was among those given
+//! (if not, the step goes on with the last vertical and the attitude carries `IMU_STALE`).
+//!
+//! ```
+//! use ssgc_service::core::inputs::EsgInput;
+//! use ssgc_service::pipeline::vertical::Vertical;
+//! # use esg_model::frames::Vec3;
+//!
+//! let mut v = Vertical::Given { sigma: 30f64.to_radians() / 3600.0 };
+//! let esg = EsgInput {
+//!     t_ns: 1, h1_pickoff: Vec3::from_array([0.0, 0.0, 1.0]), case_angle: 0.0,
+//!     mount_azimuth: 0.0, mount_tilt: 0.0, roll: 0.01, pitch: -0.02,
+//!     specific_force: Vec3::from_array([0.0, 0.0, -9.8]),
+//! };
+//! let s = v.solution(&esg, false);
+//! assert_eq!((s.roll, s.pitch), (0.01, -0.02));
+//! assert_eq!(s.sigma_roll, s.sigma_pitch);
+//! ```
+
+use bus_schema::VerticalSource;
+
+use crate::core::inputs::{AidingInput, EsgInput, ImuInput, VerticalSolution};
+use crate::files::ServiceConfig;
+
+/// The vertical of the working steps.
+#[derive(Debug, Clone)]
+pub enum Vertical {
+    /// Roll and pitch of the ESG sample, with a white 1σ `sigma`, rad (the paper's set-up).
+    Given {
+        /// 1σ of roll and of pitch, rad.
+        sigma: f64,
+    },
+}
+
+impl Vertical {
+    /// The vertical `config` asks for.
+    pub fn from_config(config: &ServiceConfig) -> Self {
+        Vertical::Given {
+            sigma: (config.noise.roll_pitch_noise_arcsec / 3600.0).to_radians(),
+        }
+    }
+
+    /// Where roll and pitch come from.
+    pub fn source(&self) -> VerticalSource {
+        match self {
+            Vertical::Given { .. } => VerticalSource::Given,
+        }
+    }
+
+    /// An accepted IMU sample, in time order, before the ESG step of its `t_ns` (or, with no
+    /// such step, before the next one).
+    #[inline]
+    pub fn on_imu(&mut self, imu: &ImuInput) {
+        match self {
+            Vertical::Given { .. } => {
+                let _ = imu;
+            }
+        }
+    }
+
+    /// An aiding message, at the step that hands it to the core.
+    #[inline]
+    pub fn on_aiding(&mut self, aiding: &AidingInput) {
+        match self {
+            Vertical::Given { .. } => {
+                let _ = aiding;
+            }
+        }
+    }
+
+    /// The vertical at the ESG step `esg`; `paired`: the IMU sample of `esg.t_ns` was given.
+    #[inline]
+    pub fn solution(&mut self, esg: &EsgInput, paired: bool) -> VerticalSolution {
+        match *self {
+            Vertical::Given { sigma } => {
+                let _ = paired;
+                VerticalSolution {
+                    roll: esg.roll,
+                    pitch: esg.pitch,
+                    sigma_roll: sigma,
+                    sigma_pitch: sigma,
+                }
+            }
+        }
+    }
+}
