@@ -25,7 +25,7 @@ use serde_json::{json, Value};
 /// Arc-minutes per radian.
 pub const ARCMIN_PER_RAD: f64 = 180.0 * 60.0 / std::f64::consts::PI;
 
-const FLAG_NAMES: [(u32, &str); 8] = [
+const FLAG_NAMES: [(u32, &str); 9] = [
     (AttitudeSolution::VALID, "VALID"),
     (AttitudeSolution::ESG_STALE, "ESG_STALE"),
     (AttitudeSolution::AIDING_STALE, "AIDING_STALE"),
@@ -34,6 +34,7 @@ const FLAG_NAMES: [(u32, &str); 8] = [
     (AttitudeSolution::HEADING_DEGRADED, "HEADING_DEGRADED"),
     (AttitudeSolution::HEADING_RATE_VALID, "HEADING_RATE_VALID"),
     (AttitudeSolution::SIMULATED, "SIMULATED"),
+    (AttitudeSolution::IMU_STALE, "IMU_STALE"),
 ];
 
 /// Names of the set flag bits; unknown bits as one hex entry.
@@ -105,6 +106,8 @@ pub fn attitude_json(s: &AttitudeSolution) -> Value {
         "sigma_arcmin": s.heading_sigma_rad * ARCMIN_PER_RAD,
         "pitch_rad": s.pitch_rad,
         "roll_rad": s.roll_rad,
+        "pitch_sigma_rad": s.pitch_sigma_rad,
+        "roll_sigma_rad": s.roll_sigma_rad,
         "mode": mode_lower(s.mode),
         "flags": flag_names(s.flags),
         "usable": s.is_usable(),
@@ -146,6 +149,10 @@ mod tests {
         let f = AttitudeSolution::VALID | AttitudeSolution::AIDING_STALE;
         assert_eq!(flags_text(f), "VALID|AIDING_STALE");
         assert_eq!(flag_names(1 << 9), vec!["0x200".to_owned()]);
+        assert_eq!(
+            flag_names(AttitudeSolution::IMU_STALE),
+            vec!["IMU_STALE".to_owned()]
+        );
     }
 
     #[test]

@@ -420,7 +420,7 @@ fn drive_into(
     let mut i = 0;
     while let Some((truth, esg, aiding)) = sim.advance() {
         // Copied at the measurement instants only, so that the IMU reading can be read.
-        let truth = aiding.is_some().then(|| *truth);
+        let truth = aiding.as_ref().map(|_| *truth);
         let produced = Produced::from_readings(&esg, aiding.as_ref(), sim.imu());
         let rows = outputs.reborrow();
         consumer.step(
