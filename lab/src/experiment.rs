@@ -580,7 +580,8 @@ fn follow_the_run(
     service: &mut Child,
     mut bridge: Option<&mut Child>,
 ) -> Result<u64, ExperimentError> {
-    let mut attitude = LazyFeed::<AttitudeSolution>::default();
+    // The status (1 Hz) and not the attitudes: a subscriber to ssgc/attitude would make the
+    // service send every attitude, which only the run's outputs need.
     let mut status = LazyFeed::<StatusSample>::default();
     let bar = ProgressBar::new(progress.duration_s);
     bar.set_style(
@@ -596,11 +597,9 @@ fn follow_the_run(
         launch::check_signal()?;
         launch::check_running(service)?;
         nmea_aiding::check_running(bridge.as_deref_mut())?;
-        if let Some(s) = attitude.drain(node)? {
-            bar.set_position(s.t_ns.saturating_sub(epoch_ns) / 1_000_000_000);
-        }
         if let Some(s) = status.drain(node)? {
             processed = s.esg_processed;
+            bar.set_position(s.t_ns.saturating_sub(epoch_ns) / 1_000_000_000);
         }
         if let Some(exit_status) = sim.try_exited().map_err(LaunchError::from)? {
             if !exit_status.success() {
@@ -623,8 +622,6 @@ fn follow_the_run(
         launch::check_running(service)?;
         if let Some(s) = status.drain(node)? {
             processed = s.esg_processed;
-        }
-        if let Some(s) = attitude.drain(node)? {
             bar.set_position(s.t_ns.saturating_sub(epoch_ns) / 1_000_000_000);
         }
         std::thread::sleep(TICK);

@@ -214,6 +214,8 @@ pub struct Pipeline<W: Stopwatch = NoStopwatch> {
     /// The heading σ only where it is used (rows, a degraded heading): see
     /// [`Pipeline::defer_sigma`].
     defer_sigma: bool,
+    /// The held heading's σ was deferred (NaN): [`Pipeline::settle_sigma`] computes it.
+    sigma_pending: bool,
     stopwatch: W,
 }
 
@@ -265,6 +267,7 @@ impl<W: Stopwatch> Pipeline<W> {
             warm,
             last_input: None,
             defer_sigma: false,
+            sigma_pending: false,
             stopwatch,
         }
     }
@@ -275,6 +278,19 @@ impl<W: Stopwatch> Pipeline<W> {
     /// asked. For consumers that look at the measurement instants only (in-process runs).
     pub fn defer_sigma(&mut self, defer: bool) {
         self.defer_sigma = defer;
+    }
+
+    /// After steps with a deferred σ: computes the held heading's σ now (the status, the
+    /// attitude held during an outage and the last attitude of a batch carry it) and returns
+    /// it; the σ the step would have given, as the core has not changed since.
+    pub fn settle_sigma(&mut self) -> f64 {
+        if self.sigma_pending {
+            self.sigma_pending = false;
+            if let Some(sigma) = self.est.heading_sigma() {
+                self.held.heading_sigma = sigma;
+            }
+        }
+        self.held.heading_sigma
     }
 
     /// Schedules a checkpoint every `runtime.checkpoint_interval_s` of sample time and at
@@ -630,6 +646,9 @@ impl<W: Stopwatch> Pipeline<W> {
             self.aiding_in_core && !matches!(result, Err(StepError::TimeNotIncreasing { .. }));
         if applied && result.is_ok() && sigma.is_nan() {
             sigma = self.est.heading_sigma().unwrap_or(f64::NAN);
+        }
+        if result.is_ok() {
+            self.sigma_pending = sigma.is_nan();
         }
         // Two populations: at 1 Hz aiding and 100 Hz, the updates are 1 % of the steps and
         // would be the prediction steps' p99 if counted with them.

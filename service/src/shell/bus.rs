@@ -75,6 +75,8 @@ pub struct Bus {
     pub esg_service: PubSubService<ipc::Service, EsgSample>,
     /// The `ssgc/aiding` service.
     pub aiding_service: PubSubService<ipc::Service, AidingSample>,
+    /// The `ssgc/attitude` service (whether anybody subscribes).
+    pub attitude_service: PubSubService<ipc::Service, AttitudeSolution>,
     node: Node<ipc::Service>,
 }
 
@@ -91,7 +93,8 @@ impl Bus {
     /// The produced streams come first: a second service is refused ([`OpenError::Taken`])
     /// before it subscribes to anything, so the running pipeline never waits for it.
     pub fn on_node(node: Node<ipc::Service>) -> Result<Bus, OpenError> {
-        let attitude = ports::publisher(&ports::open::<_, AttitudeSolution>(&node)?)?;
+        let attitude_service = ports::open::<_, AttitudeSolution>(&node)?;
+        let attitude = ports::publisher(&attitude_service)?;
         let status = ports::publisher(&ports::open::<_, StatusSample>(&node)?)?;
         let control = ports::control_server(&ports::open_control(&node)?)?;
         let attitude_event =
@@ -111,6 +114,7 @@ impl Bus {
             control,
             esg_service,
             aiding_service,
+            attitude_service,
             node,
         })
     }

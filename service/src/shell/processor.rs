@@ -8,6 +8,11 @@
 //! 3. control requests; 4. the status when due; 5. late joiners (`update_connections`) and the
 //!    periodic CSV flush.
 //!
+//! While `ssgc/attitude` has no subscriber (a lockstep run that only writes `estimate.csv`) the
+//! attitudes of a batch are not sent and their heading σ is deferred: only the batch's last
+//! attitude is published, with its σ, so that the history (the latest value) stays current and
+//! a late subscriber is connected by it. With a subscriber every attitude is sent, as before.
+//!
 //! The clock is CLOCK_MONOTONIC, read here and passed in. Nothing here allocates per step;
 //! the only blocking calls are the bus's.
 //!
@@ -20,6 +25,7 @@ use std::path::PathBuf;
 
 use bus_schema::{monotonic_ns, AttitudeSolution};
 use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::service::port_factory::PortFactory;
 
 use crate::core::estimator::{Prior, StartMode, StateError};
 use crate::files::checkpoint::Checkpoint;
@@ -74,6 +80,10 @@ struct Outputs {
     checkpoint: Option<CheckpointFile>,
     attitude_seq: u64,
     status_seq: u64,
+    /// `ssgc/attitude` had a subscriber at the start of the batch: send every attitude.
+    attitude_wanted: bool,
+    /// The latest attitude not sent (nobody subscribed), published at the batch's end.
+    held_back: Option<AttitudeSolution>,
 }
 
 /// The `--checkpoint` file and how its writes went.
@@ -113,6 +123,8 @@ impl Processor {
                 checkpoint: None,
                 attitude_seq: 0,
                 status_seq: 0,
+                attitude_wanted: true,
+                held_back: None,
             },
             esg_origin: OriginLock::default(),
             aiding_origin: OriginLock::default(),
@@ -166,6 +178,7 @@ impl Processor {
         };
         if wake.esg_deadline {
             self.pipeline.esg_deadline(now, &mut sink)?;
+            self.publish_held_back(bus)?;
         }
         if wake.aiding_deadline {
             self.pipeline.aiding_deadline(now);
@@ -181,6 +194,32 @@ impl Processor {
     /// Processes the available ESG samples, at most [`MAX_BATCH`], each after draining the
     /// aiding; returns how many ESG samples were taken.
     pub fn poll_inputs(&mut self, bus: &Bus) -> Result<u64, BusError> {
+        let wanted = bus
+            .attitude_service
+            .dynamic_config()
+            .number_of_subscribers()
+            > 0;
+        self.out.attitude_wanted = wanted;
+        self.pipeline.defer_sigma(!wanted);
+        let taken = self.take_inputs(bus);
+        // Also after an error: what was answered reaches the history.
+        self.publish_held_back(bus)?;
+        taken
+    }
+
+    /// The attitude held back by the last batch, if any, with its σ; notifies.
+    fn publish_held_back(&mut self, bus: &Bus) -> Result<(), BusError> {
+        let Some(mut a) = self.out.held_back.take() else {
+            return Ok(());
+        };
+        let sigma = self.pipeline.settle_sigma();
+        if a.heading_sigma_rad.is_nan() {
+            a.heading_sigma_rad = sigma;
+        }
+        self.out.send_attitude(bus, a)
+    }
+
+    fn take_inputs(&mut self, bus: &Bus) -> Result<u64, BusError> {
         let mut taken = 0;
         self.backlog = false;
         loop {
@@ -332,6 +371,19 @@ impl Processor {
 }
 
 impl Outputs {
+    /// Stamps, sends and notifies `a` (its `seq` set).
+    fn send_attitude(&mut self, bus: &Bus, mut a: AttitudeSolution) -> Result<(), BusError> {
+        a.publish_mono_ns = monotonic_ns();
+        debug_assert!(a.validate().is_ok(), "{a:?}");
+        bus.attitude.send_copy(a).map_err(|source| BusError::Send {
+            service: bus_schema::qos::ATTITUDE_SERVICE,
+            source,
+        })?;
+        // A wake-up hint for waiting clients; a failure only delays them.
+        let _ = bus.attitude_event.notify();
+        Ok(())
+    }
+
     fn csv_failed(&mut self, e: EstimateCsvError) {
         tracing::error!("{e}: the estimate CSV is closed, the service goes on");
         self.csv = None;
@@ -392,19 +444,12 @@ impl Sink for BusSink<'_> {
     fn attitude(&mut self, a: &AttitudeSolution) -> Result<(), BusError> {
         let mut a = *a;
         a.seq = self.out.attitude_seq;
-        a.publish_mono_ns = monotonic_ns();
-        debug_assert!(a.validate().is_ok(), "{a:?}");
-        self.bus
-            .attitude
-            .send_copy(a)
-            .map_err(|source| BusError::Send {
-                service: bus_schema::qos::ATTITUDE_SERVICE,
-                source,
-            })?;
         self.out.attitude_seq += 1;
-        // A wake-up hint for waiting clients; a failure only delays them.
-        let _ = self.bus.attitude_event.notify();
-        Ok(())
+        if !self.out.attitude_wanted {
+            self.out.held_back = Some(a);
+            return Ok(());
+        }
+        self.out.send_attitude(self.bus, a)
     }
 
     fn estimate(&mut self, row: &EstimateRow<'_>) -> Result<(), BusError> {
