@@ -252,10 +252,18 @@ pub fn node(name: &str) -> Result<Node<ipc::Service>, OpenError> {
     node_for::<ipc::Service>(name)
 }
 
-/// The iceoryx2 config of this process's bus: the global one, with the resource prefix of
-/// [`PREFIX_ENV`] when set.
+/// Expired connections a subscriber keeps (a publisher gone with samples still queued):
+/// one publisher per topic, so a restart leaves one at a time. Every `receive()` walks these
+/// slots (iceoryx2's default of 128 cost ≈ 500 instructions per receive).
+pub const SUBSCRIBER_EXPIRED_CONNECTIONS: usize = 4;
+
+/// The iceoryx2 config of this process's bus: the global one with
+/// [`SUBSCRIBER_EXPIRED_CONNECTIONS`], and the resource prefix of [`PREFIX_ENV`] when set.
 pub fn bus_config() -> Result<Config, OpenError> {
     let mut config = Config::global_config().clone();
+    let pub_sub = &mut config.defaults.publish_subscribe;
+    pub_sub.subscriber_expired_connection_buffer =
+        SUBSCRIBER_EXPIRED_CONNECTIONS.max(pub_sub.subscriber_max_borrowed_samples);
     if let Ok(prefix) = std::env::var(PREFIX_ENV) {
         config.global.prefix =
             FileName::new(prefix.as_bytes()).map_err(|source| OpenError::Prefix {
@@ -274,14 +282,14 @@ pub fn node_for<S: Service>(name: &str) -> Result<Node<S>, OpenError> {
         name: name.to_owned(),
         source,
     })?;
-    let mut builder = NodeBuilder::new().name(&node_name);
-    if std::env::var_os(PREFIX_ENV).is_some() {
-        builder = builder.config(&bus_config()?);
-    }
-    builder.create::<S>().map_err(|source| OpenError::Node {
-        name: name.to_owned(),
-        source,
-    })
+    NodeBuilder::new()
+        .name(&node_name)
+        .config(&bus_config()?)
+        .create::<S>()
+        .map_err(|source| OpenError::Node {
+            name: name.to_owned(),
+            source,
+        })
 }
 
 /// A process on the bus, as far as iceoryx2's node registry tells.
