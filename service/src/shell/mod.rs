@@ -25,6 +25,8 @@
 //! assert!(!error.to_string().contains('\n'));
 //! ```
 
+#[cfg(test)]
+mod attitude_tests;
 pub mod bus;
 pub mod cli;
 #[cfg(test)]
