@@ -5,3 +5,4 @@ pub mod estimator;
 pub mod inputs;
 pub mod model;
 pub mod state;
+pub mod vertical;
