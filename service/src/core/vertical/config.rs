@@ -106,6 +106,11 @@ pub struct VerticalConfig {
     pub motion_amplitude_rad: f64,
     /// χ² gate of the velocity update (3 dof), NIS.
     pub velocity_gate: f64,
+    /// The accelerometers' horizontal (x, y) turn-on and Gauss–Markov biases are Schmidt
+    /// consider states: carried in P, never estimated. Without turns they are observable only
+    /// through the yaw and roll modulation of C^h_s, at the level of the unmodelled scale
+    /// factor and misalignment, and estimating them makes the tilt σ overconfident (§7).
+    pub consider_horizontal_accel_bias: bool,
 }
 
 impl VerticalConfig {
@@ -120,6 +125,7 @@ impl VerticalConfig {
             heading_aid_sigma_floor: esg_model::earth::ARCMIN,
             motion_amplitude_rad: 0.1,
             velocity_gate: 30.0,
+            consider_horizontal_accel_bias: true,
         })
     }
 

@@ -446,7 +446,14 @@ impl VerticalFilter {
                 return Err(VerticalError::Gated(nis));
             }
         }
-        let k = ph * s_inv;
+        let mut k = ph * s_inv;
+        if self.cfg.consider_horizontal_accel_bias {
+            // Schmidt–Kalman: the considered states keep their estimate; Joseph's form is
+            // the covariance of any gain.
+            for i in [BA0, BA0 + 1, BA1, BA1 + 1] {
+                k.row_mut(i).fill(0.0);
+            }
+        }
         let x: Vec18 = k * z;
         let ikh = Mat18::identity() - k * h;
         let p = ikh * self.p * ikh.transpose() + k * r * k.transpose();
