@@ -29,6 +29,9 @@
 //! | `runtime.status_rate_hz` | 1 | in (0, working rate] |
 //! | `runtime.checkpoint_interval_s` | 60 | > 0 |
 //! | `runtime.max_bridge_s` | 60 (longest ESG gap or clock jump bridged by prediction; beyond, the filter restarts from its estimates) | > 0 |
+//! | `imu.grade` | `"given"` (roll and pitch of the ESG sample with `noise.roll_pitch_noise_arcsec`: the service as before) | `"given"`, `"mems"`, `"fog"` (the strapdown vertical filter with the grade's error model, docs/vertical.md §4) |
+//! | `imu.lever_arm_m` | `[0, 0, 0]` (body axes, m, from the centre of the motion) | finite, ≤ 100 m |
+//! | `imu.velocity_sigma_mps` | 0.05 (the aiding velocity's σ) | > 0 |
 //! | `runtime.time_resync_samples` | 10 (consecutive samples behind the time base that make a backward clock step of the same publisher accepted) | 1 … 1000 |
 //!
 //! The spin-axis default, 0.1″/√h (6.5e-17 rad²/s), is 100 times the drift noise that a 10′
@@ -71,6 +74,41 @@ pub struct ServiceConfig {
     pub noise: NoiseModel,
     pub filter: FilterConfig,
     pub runtime: RuntimeConfig,
+    #[serde(skip_serializing_if = "ImuSection::is_default")]
+    pub imu: ImuSection,
+}
+
+/// `[imu]`: where the place vertical comes from (docs/vertical.md §4).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ImuSection {
+    pub grade: crate::core::vertical::config::ImuGrade,
+    pub lever_arm_m: [f64; 3],
+    pub velocity_sigma_mps: f64,
+}
+
+impl Default for ImuSection {
+    fn default() -> Self {
+        ImuSection {
+            grade: crate::core::vertical::config::ImuGrade::Given,
+            lever_arm_m: [0.0; 3],
+            velocity_sigma_mps: 0.05,
+        }
+    }
+}
+
+impl ImuSection {
+    fn is_default(&self) -> bool {
+        *self == ImuSection::default()
+    }
+
+    /// The vertical filter's configuration (`None` with `grade = "given"`).
+    pub fn vertical_config(&self) -> Option<crate::core::vertical::config::VerticalConfig> {
+        let mut cfg =
+            crate::core::vertical::config::VerticalConfig::for_grade(self.grade, self.lever_arm_m)?;
+        cfg.velocity_sigma_mps = self.velocity_sigma_mps;
+        Some(cfg)
+    }
 }
 
 /// `[rates]`: the rates the service expects of the simulator or the sensors.
@@ -298,6 +336,18 @@ impl ServiceConfig {
             non_negative("noise.ref_heading_noise_arcmin", sigma)?;
         }
 
+        let imu = &self.imu;
+        if imu.lever_arm_m.iter().any(|x| !(x.abs() <= 100.0)) {
+            return Err(invalid(
+                "imu.lever_arm_m",
+                format!(
+                    "must be finite and within ±100 m (got {:?})",
+                    imu.lever_arm_m
+                ),
+            ));
+        }
+        positive("imu.velocity_sigma_mps", imu.velocity_sigma_mps)?;
+
         let filter = &self.filter;
         if let Some(at_s) = filter.switch_to_correction_at_s {
             positive("filter.switch_to_correction_at_s", at_s)?;
@@ -482,6 +532,37 @@ mod tests {
         assert_eq!(config.runtime.checkpoint_interval_s, 60.0);
         assert_eq!(config.aiding_deadline_ns(), 2_000_000_000);
         assert_eq!(config.step_budget_ns(), 5_000_000);
+    }
+
+    #[test]
+    fn the_imu_section_chooses_the_vertical() {
+        use crate::core::vertical::config::ImuGrade;
+        let given = ServiceConfig::from_toml_str("").unwrap();
+        assert_eq!(given.imu.grade, ImuGrade::Given);
+        assert!(given.imu.vertical_config().is_none());
+        // The default writes no [imu]: saved configs stay as they were.
+        assert!(!toml::to_string(&given).unwrap().contains("imu"));
+        let fog = ServiceConfig::from_toml_str(
+            "[imu]\ngrade = \"fog\"\nlever_arm_m = [0, 0, 5]\nvelocity_sigma_mps = 0.1\n",
+        )
+        .unwrap();
+        let cfg = fog.imu.vertical_config().unwrap();
+        assert_eq!(cfg.lever_arm_m, [0.0, 0.0, 5.0]);
+        assert_eq!(cfg.velocity_sigma_mps, 0.1);
+        let text = toml::to_string(&fog).unwrap();
+        assert_eq!(ServiceConfig::from_toml_str(&text).unwrap(), fog);
+        assert_eq!(
+            invalid_key("[imu]\ngrade = \"mems\"\nlever_arm_m = [0, 0, 1e9]\n"),
+            "imu.lever_arm_m"
+        );
+        assert_eq!(
+            invalid_key("[imu]\nvelocity_sigma_mps = 0\n"),
+            "imu.velocity_sigma_mps"
+        );
+        assert!(matches!(
+            error_of("[imu]\ngrade = \"tactical\"\n"),
+            ConfigError::Parse { .. }
+        ));
     }
 
     #[test]

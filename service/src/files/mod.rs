@@ -23,8 +23,8 @@ pub use calibration::{
     format_utc, Calibration, CalibrationError, DriftCoefficients, Estimate, FORMAT_VERSION,
 };
 pub use config::{
-    ConfigError, FilterConfig, NoiseModel, Rates, RuntimeConfig, ServiceConfig, StartMode,
-    WaitStrategy,
+    ConfigError, FilterConfig, ImuSection, NoiseModel, Rates, RuntimeConfig, ServiceConfig,
+    StartMode, WaitStrategy,
 };
 
 use std::io::Write as _;
