@@ -541,3 +541,78 @@ fn rz(a: f64) -> Matrix3<f64> {
     let (s, c) = a.sin_cos();
     Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
 }
+
+/// The IMU vertical as a working step uses it: the filter fed in time order, the aiding's
+/// position and velocity at the step that applies them, the triad heading fed back after each
+/// ESG step; while leveling, roll and pitch from the step's specific force with a σ that
+/// covers the accelerations of the motion.
+#[derive(Debug, Clone)]
+pub struct ImuVertical {
+    filter: VerticalFilter,
+}
+
+/// 1σ of the roll and pitch from the specific force alone (while leveling), rad.
+const ACCEL_LEVEL_SIGMA: f64 = 0.05;
+
+impl ImuVertical {
+    /// A vertical that levels from its first increments.
+    pub fn new(cfg: VerticalConfig, lat: f64, height: f64) -> Self {
+        Self {
+            filter: VerticalFilter::new(cfg, lat, height),
+        }
+    }
+
+    /// The filter.
+    pub fn filter(&self) -> &VerticalFilter {
+        &self.filter
+    }
+
+    /// An IMU sample, in time order (a rejection is counted in the filter).
+    #[inline]
+    pub fn on_imu(&mut self, imu: &ImuInput) {
+        let _ = self.filter.step(imu);
+    }
+
+    /// An aiding message at the step that applies it: position, velocity update, and the
+    /// aiding's heading (reference or coarse) for the azimuth until the triad gives one.
+    pub fn on_aiding(&mut self, aiding: &crate::core::inputs::AidingInput) {
+        use crate::core::inputs::HeadingAid;
+        if let Some(p) = &aiding.position {
+            self.filter.set_position(p.lat, p.height);
+        }
+        let _ = self.filter.velocity_update(aiding.velocity);
+        if !self.filter.azimuth_aided {
+            if let HeadingAid::Reference { heading, sigma }
+            | HeadingAid::Coarse { heading, sigma } = aiding.heading
+            {
+                self.filter.heading_aid(heading, sigma);
+            }
+        }
+    }
+
+    /// The triad's heading and σ after an ESG step (the low-gain slaving of the azimuth).
+    #[inline]
+    pub fn on_heading(&mut self, heading: f64, sigma: f64) {
+        self.filter.heading_aid(heading, sigma);
+    }
+
+    /// Roll and pitch for the step of `esg` (its own roll and pitch are not used).
+    pub fn solution(&self, esg: &crate::core::inputs::EsgInput) -> VerticalSolution {
+        if let Some(s) = self.filter.solution() {
+            return s;
+        }
+        let f = esg.specific_force.v;
+        let n = f.norm();
+        let (roll, pitch) = if n > 0.0 && n.is_finite() {
+            ((-f.x).atan2(f.z), (f.y / n).clamp(-1.0, 1.0).asin())
+        } else {
+            (0.0, 0.0)
+        };
+        VerticalSolution {
+            roll,
+            pitch,
+            sigma_roll: ACCEL_LEVEL_SIGMA,
+            sigma_pitch: ACCEL_LEVEL_SIGMA,
+        }
+    }
+}
