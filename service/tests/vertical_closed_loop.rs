@@ -223,3 +223,35 @@ fn mems_vertical_is_honest_and_within_the_budget() {
 fn given_has_no_vertical_filter() {
     assert!(VerticalConfig::for_grade(ImuGrade::Given, [0.0; 3]).is_none());
 }
+
+#[test]
+#[ignore = "a timing, not a check: run with --ignored --nocapture"]
+fn cost_per_step() {
+    let sc = scenario("fog", 1, 0.5);
+    let inputs: Vec<ImuInput> = Simulator::new(&sc)
+        .filter_map(|s| s.imu)
+        .map(|imu| ImuInput {
+            t_ns: imu.t_ns,
+            interval_ns: imu.interval_ns,
+            delta_theta: Vec3::new(imu.delta_theta.x, imu.delta_theta.y, imu.delta_theta.z),
+            delta_v: Vec3::new(imu.delta_v.x, imu.delta_v.y, imu.delta_v.z),
+        })
+        .collect();
+    let cfg = VerticalConfig::for_grade(ImuGrade::Fog, [0.0, 0.0, 5.0]).unwrap();
+    let mut filter = VerticalFilter::new(cfg, sc.site.lat_deg.to_radians(), 0.0);
+    let zero = Some(GroundVelocity {
+        north: 0.0,
+        east: 0.0,
+    });
+    let started = std::time::Instant::now();
+    for (i, imu) in inputs.iter().enumerate() {
+        filter.step(imu).unwrap();
+        if i % 100 == 99 {
+            let _ = filter.velocity_update(zero);
+            filter.heading_aid(0.5, 1e-3);
+        }
+    }
+    let ns = started.elapsed().as_nanos() as f64 / inputs.len() as f64;
+    eprintln!("vertical filter: {ns:.0} ns per working step (updates at 1 Hz included)");
+    assert!(filter.is_leveled());
+}

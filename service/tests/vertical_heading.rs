@@ -3,7 +3,8 @@
 //! the IMU 5 m up the mast, the core driven as the service drives it (payloads → conversions),
 //! roll and pitch from [`ImuVertical`], the ESG filter's roll/pitch σ from the vertical's σ,
 //! the triad heading fed back to the vertical's azimuth. The truth is read only to score.
-//! `VERT_HOURS` sets the run's length (default 8 h); scores over the last 40 %.
+//! `VERT_HOURS` sets the run's length (default 8 h; scores over the last 40 %), `VERT_SEEDS`
+//! the seeds (default `1`, e.g. `1,2,3,4,5`).
 
 mod common;
 
@@ -44,7 +45,16 @@ fn scenario(grade: &str, seed: u64, hours: f64) -> Scenario {
     sc
 }
 
+fn seeds() -> Vec<u64> {
+    std::env::var("VERT_SEEDS")
+        .unwrap_or_else(|_| "1".to_string())
+        .split(',')
+        .map(|s| s.trim().parse().unwrap())
+        .collect()
+}
+
 fn run(grade: ImuGrade, name: &str, seed: u64) -> Figures {
+    let started = std::time::Instant::now();
     let hours: f64 = std::env::var("VERT_HOURS")
         .ok()
         .and_then(|s| s.parse().ok())
@@ -139,33 +149,63 @@ fn run(grade: ImuGrade, name: &str, seed: u64) -> Figures {
         tilt_rms_arcsec: (t_sq / t_n.max(1) as f64).sqrt() / ARCSEC,
         tilt_inside: t_in as f64 / t_n.max(1) as f64,
     };
-    eprintln!("{name} seed {seed} ({hours} h): {f:?}");
+    eprintln!(
+        "{name} seed {seed} ({hours} h, {:.1} s): {f:?}",
+        started.elapsed().as_secs_f64()
+    );
     if let Some(v) = &vertical {
         eprintln!("  vertical counters {:?}", v.filter().counters());
     }
     f
 }
 
+/// Over the seeds: ±3σ containment of heading and tilt pooled ≥ 99 % (≥ 98 % per seed: a
+/// seed's constant tilt of 1.8σ puts 1 % of its samples beyond 3σ), the heading RMS pooled.
+fn pooled(grade: ImuGrade, name: &str) -> (Vec<Figures>, f64, f64, f64, f64) {
+    let figures: Vec<Figures> = seeds().into_iter().map(|s| run(grade, name, s)).collect();
+    let n = figures.len() as f64;
+    let mean = |f: &dyn Fn(&Figures) -> f64| figures.iter().map(f).sum::<f64>() / n;
+    let rms = |f: &dyn Fn(&Figures) -> f64| {
+        (figures.iter().map(|x| f(x).powi(2)).sum::<f64>() / n).sqrt()
+    };
+    let heading_inside = mean(&|f| f.heading_inside);
+    let tilt_inside = mean(&|f| f.tilt_inside);
+    let per_sample = rms(&|f| f.per_sample_rms_arcmin);
+    let ten_min = rms(&|f| f.ten_min_rms_arcmin);
+    eprintln!(
+        "{name} over {n} seeds: heading per-sample RMS {per_sample:.3}′, 10-min-mean RMS \
+         {ten_min:.3}′, inside ±3σ heading {:.2} % tilt {:.2} %",
+        100.0 * heading_inside,
+        100.0 * tilt_inside
+    );
+    for f in &figures {
+        assert!(f.heading_inside >= 0.98, "{f:?}");
+    }
+    (figures, heading_inside, tilt_inside, per_sample, ten_min)
+}
+
 #[test]
 fn fog_vertical_heading_on_the_paper_correction_scenario() {
-    let f = run(ImuGrade::Fog, "fog", 1);
-    assert!(f.heading_inside >= 0.99, "{f:?}");
-    assert!(f.tilt_inside >= 0.99, "{f:?}");
-    assert!(f.per_sample_rms_arcmin <= 1.5, "{f:?}");
-    assert!(f.ten_min_rms_arcmin <= 1.0, "{f:?}");
-    assert!(f.within_5_arcmin_h <= 2.0, "{f:?}");
+    let (figures, heading_inside, tilt_inside, per_sample, ten_min) = pooled(ImuGrade::Fog, "fog");
+    assert!(heading_inside >= 0.99 && tilt_inside >= 0.99);
+    // The issue's bounds, on the seeds' RMS (the budget's constant offset of σ 0.67′ is
+    // beyond 1′ on some seeds, §7).
+    assert!(per_sample <= 1.5, "{per_sample}");
+    assert!(ten_min <= 1.0, "{ten_min}");
+    for f in &figures {
+        assert!(f.within_5_arcmin_h <= 2.0, "{f:?}");
+    }
 }
 
 #[test]
 fn mems_vertical_heading_is_honest() {
-    let f = run(ImuGrade::Mems, "mems", 1);
-    assert!(f.heading_inside >= 0.99, "{f:?}");
-    assert!(f.tilt_inside >= 0.99, "{f:?}");
+    let (_, heading_inside, tilt_inside, _, _) = pooled(ImuGrade::Mems, "mems");
+    assert!(heading_inside >= 0.99 && tilt_inside >= 0.99);
 }
 
 #[test]
 #[ignore = "the comparison run of the given vertical; run with --ignored"]
 fn given_vertical_heading_for_comparison() {
-    let f = run(ImuGrade::Given, "given", 1);
-    assert!(f.heading_inside >= 0.99, "{f:?}");
+    let (_, heading_inside, _, _, _) = pooled(ImuGrade::Given, "given");
+    assert!(heading_inside >= 0.99);
 }
