@@ -72,6 +72,8 @@ const AZIMUTH_SIGMA_UNAIDED: f64 = 1.0;
 /// 1σ of the coarse-leveling tilt besides the accelerometer bias (the Earth's rotation over the
 /// leveling time, the noise), rad.
 const LEVELING_SIGMA: f64 = 5e-4;
+/// Working steps per transition of the covariance (Φ = I + F Δt + F² Δt²/2 over their span).
+const COVARIANCE_STEPS: u32 = 10;
 /// 1σ of the initial velocity, m/s.
 const VELOCITY_SIGMA0: f64 = 0.1;
 
@@ -96,6 +98,10 @@ pub struct VerticalFilter {
     omega: Vector3<f64>,
     p: Mat18,
     phi: Mat18,
+    /// The steps not yet in Φ: their velocity increment in h axes, span and count.
+    chunk_dv_h: Vector3<f64>,
+    chunk_s: f64,
+    chunk_steps: u32,
     q: [f64; N],
     elapsed_s: f64,
     t_s: f64,
@@ -138,6 +144,9 @@ impl VerticalFilter {
             omega: Vector3::zeros(),
             p: Mat18::zeros(),
             phi: Mat18::identity(),
+            chunk_dv_h: Vector3::zeros(),
+            chunk_s: 0.0,
+            chunk_steps: 0,
             q,
             elapsed_s: 0.0,
             t_s: 0.0,
@@ -220,13 +229,30 @@ impl VerticalFilter {
         let w_ie = self.place.earth_rate();
         let w_he = self.place.transport_rate(&self.v);
         let w_in = w_ie + w_he;
-        let f_h = self.c * (dv_body / dt);
-        self.v += rot(&(-w_in * (0.5 * dt))) * self.c * dv_body
-            + (self.place.gravity() - (w_ie * 2.0 + w_he).cross(&self.v)) * dt;
+        let dv_h = rot(&(-w_in * (0.5 * dt))) * self.c * dv_body;
+        self.v += dv_h + (self.place.gravity() - (w_ie * 2.0 + w_he).cross(&self.v)) * dt;
         self.c = rot(&(-w_in * dt)) * self.c * rot(&alpha);
         let e = &self.cfg.errors;
         self.bg1 *= (-dt / e.gyro_tau_s).exp();
         self.ba1 *= (-dt / e.accel_tau_s).exp();
+        self.chunk_dv_h += dv_h;
+        self.chunk_s += dt;
+        self.chunk_steps += 1;
+        if self.chunk_steps >= COVARIANCE_STEPS {
+            self.flush_chunk();
+        }
+        Ok(())
+    }
+
+    /// One transition of the covariance over the steps since the last: F at the current
+    /// attitude with the mean specific force of those steps (their span, ≤ 0.1 s at 100 Hz, is
+    /// short against the motion's periods and the loop's time constant).
+    fn flush_chunk(&mut self) {
+        if self.chunk_steps == 0 {
+            return;
+        }
+        let e = &self.cfg.errors;
+        let f_h = self.chunk_dv_h / self.chunk_s;
         let f = error_jacobian(
             &self.place,
             &self.c,
@@ -235,8 +261,11 @@ impl VerticalFilter {
             e.gyro_tau_s,
             e.accel_tau_s,
         );
+        let dt = self.chunk_s;
         self.accumulate(&f, dt);
-        Ok(())
+        self.chunk_dv_h = Vector3::zeros();
+        self.chunk_s = 0.0;
+        self.chunk_steps = 0;
     }
 
     /// The attitude and P from the leveled up direction (docs/vertical.md §7: P carries the
@@ -327,6 +356,7 @@ impl VerticalFilter {
 
     /// P ← Φ P Φᵀ + Q Δt at the current instant.
     fn propagate(&mut self) {
+        self.flush_chunk();
         if self.elapsed_s == 0.0 {
             return;
         }
