@@ -128,7 +128,7 @@ fn run(grade: ImuGrade, name: &str, seed: u64, hours: f64, score_after_s: f64) -
         let Some(sol) = filter.solution() else {
             continue;
         };
-        if std::env::var("VERT_TRACE").is_ok() && (step.truth.t_s as u64) % 300 == 0 {
+        if std::env::var("VERT_TRACE").is_ok() && (step.truth.t_s as u64).is_multiple_of(300) {
             eprintln!(
                 "t {:.0} err {:.1} {:.1} σ {:.1} {:.1}",
                 step.truth.t_s,

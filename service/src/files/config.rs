@@ -337,7 +337,11 @@ impl ServiceConfig {
         }
 
         let imu = &self.imu;
-        if imu.lever_arm_m.iter().any(|x| !(x.abs() <= 100.0)) {
+        if imu
+            .lever_arm_m
+            .iter()
+            .any(|x| !x.is_finite() || x.abs() > 100.0)
+        {
             return Err(invalid(
                 "imu.lever_arm_m",
                 format!(

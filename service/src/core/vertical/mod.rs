@@ -472,7 +472,7 @@ impl VerticalFilter {
         let s_inv = s.try_inverse().ok_or(VerticalError::Numerical)?;
         let nis = (z.transpose() * s_inv * z)[(0, 0)];
         if let Some(g) = gate {
-            if !(nis <= g) {
+            if nis.is_nan() || nis > g {
                 return Err(VerticalError::Gated(nis));
             }
         }
@@ -488,7 +488,7 @@ impl VerticalFilter {
         let ikh = Mat18::identity() - k * h;
         let p = ikh * self.p * ikh.transpose() + k * r * k.transpose();
         let p = (p + p.transpose()) * 0.5;
-        if (0..N).any(|i| !(p[(i, i)] > 0.0)) {
+        if (0..N).any(|i| p[(i, i)].is_nan() || p[(i, i)] <= 0.0) {
             return Err(VerticalError::Numerical);
         }
         self.p = p;
