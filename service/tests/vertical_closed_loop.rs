@@ -255,3 +255,47 @@ fn cost_per_step() {
     eprintln!("vertical filter: {ns:.0} ns per working step (updates at 1 Hz included)");
     assert!(filter.is_leveled());
 }
+
+#[test]
+fn bad_input_is_a_counted_rejection() {
+    let cfg = VerticalConfig::for_grade(ImuGrade::Mems, [0.0, 0.0, 5.0]).unwrap();
+    let mut filter = VerticalFilter::new(cfg, 1.0, 0.0);
+    let good = ImuInput {
+        t_ns: 10_000_000,
+        interval_ns: 10_000_000,
+        delta_theta: Vec3::new(0.0, 0.0, 0.0),
+        delta_v: Vec3::new(0.0, 0.0, 0.098),
+    };
+    let nan = ImuInput {
+        delta_v: Vec3::new(f64::NAN, 0.0, 0.098),
+        ..good
+    };
+    let zero = ImuInput {
+        interval_ns: 0,
+        ..good
+    };
+    assert!(filter.step(&nan).is_err() && filter.step(&zero).is_err());
+    assert_eq!(filter.counters().imu_rejected, 2);
+    assert!(filter.velocity_update(None).is_err());
+    for _ in 0..1001 {
+        filter.step(&good).unwrap();
+    }
+    assert!(filter.is_leveled());
+    let bad = GroundVelocity {
+        north: f64::INFINITY,
+        east: 0.0,
+    };
+    assert!(filter.velocity_update(Some(bad)).is_err());
+    assert_eq!(filter.counters().velocity_rejected, 1);
+    filter.heading_aid(f64::NAN, 1e-3);
+    filter.set_position(f64::NAN, 0.0);
+    let s = filter.solution().unwrap();
+    assert!(s.roll.abs() < 1e-9 && s.pitch.abs() < 1e-9 && s.sigma_roll.is_finite());
+    // A far-off velocity is gated, not absorbed.
+    let far = GroundVelocity {
+        north: 50.0,
+        east: 0.0,
+    };
+    assert!(filter.velocity_update(Some(far)).is_err());
+    assert_eq!(filter.counters().velocity_rejected, 2);
+}
