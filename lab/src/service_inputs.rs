@@ -25,6 +25,7 @@
 use std::path::{Path, PathBuf};
 
 use sensors_sim::scenario::{FilterMode, Scenario};
+use ssgc_service::core::vertical::config::ImuGrade;
 use ssgc_service::files::{
     format_utc, Calibration, CalibrationError, ConfigError, Estimate, ServiceConfig, StartMode,
 };
@@ -81,6 +82,16 @@ pub fn service_config(scenario: &Scenario) -> Result<ServiceConfig, ConfigError>
         .filter
         .switch_to_correction_at_h
         .map(|h| h * 3600.0);
+    // The instrument's IMU, unless a service config file is given (it then decides): its grade
+    // (the filter's error model) and mounting are the service's knowledge of its own hardware.
+    if scenario.service.config.is_none() {
+        config.imu.grade = match scenario.imu.grade {
+            sensors_sim::scenario::ImuGrade::Given => ImuGrade::Given,
+            sensors_sim::scenario::ImuGrade::Mems => ImuGrade::Mems,
+            sensors_sim::scenario::ImuGrade::Fog => ImuGrade::Fog,
+        };
+        config.imu.lever_arm_m = scenario.imu.lever_arm_m.unwrap_or([0.0; 3]);
+    }
     if let Some(wait) = scenario.service.wait_strategy {
         config.runtime.wait_strategy = wait;
     }

@@ -87,7 +87,8 @@ use bus_schema::{
 };
 
 use crate::core::estimator::{
-    Estimator, Mode, ModeChange, Prior, SigmaDeferred, StartMode, StateError, StepError, StepOutput,
+    Estimator, FilterTuning, Mode, ModeChange, Prior, SigmaDeferred, StartMode, StateError,
+    StepError, StepOutput,
 };
 use crate::core::inputs::{EsgInput, VerticalSolution};
 use crate::files::checkpoint::Checkpoint;
@@ -513,7 +514,20 @@ impl<W: Stopwatch> Pipeline<W> {
         self.modes.timed_switch(&mut self.est, elapsed_ns);
         let (paired, imu_missing) = self.take_imu(s.t_ns, now_ns);
         let vertical = self.vertical.solution(&esg_input(s), paired);
+        if matches!(self.vertical, Vertical::Imu(_)) {
+            self.follow_vertical_sigma(&vertical);
+        }
         let (result, sigma, applied) = self.timed_step(s, &vertical, across_jump && !restart);
+        if let Ok(out) = &result {
+            if !out.degraded && self.vertical.wants_heading() {
+                let sigma = if sigma.is_finite() {
+                    sigma
+                } else {
+                    self.est.heading_sigma().unwrap_or(f64::NAN)
+                };
+                self.vertical.on_heading(out.heading, sigma);
+            }
+        }
         self.modes.observe(self.est.mode(), t_s);
         if let Ok(StepOutput {
             mode_change:
@@ -685,6 +699,19 @@ impl<W: Stopwatch> Pipeline<W> {
                 c.esg_without_imu,
                 self.imu_outage.events()
             );
+        }
+    }
+
+    /// The ESG filter's roll/pitch σ (its R of the vertical) follows the IMU vertical's larger
+    /// σ, changed when it moves by more than 1 % (docs/vertical.md §6, §9).
+    fn follow_vertical_sigma(&mut self, vertical: &VerticalSolution) {
+        let sigma = vertical.sigma_roll.max(vertical.sigma_pitch);
+        let in_force = self.est.tuning().roll_pitch_sigma;
+        if sigma.is_finite() && sigma > 0.0 && (sigma / in_force - 1.0).abs() > 0.01 {
+            self.est.set_tuning(FilterTuning {
+                roll_pitch_sigma: sigma,
+                ..*self.est.tuning()
+            });
         }
     }
 

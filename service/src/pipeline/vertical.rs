@@ -27,6 +27,7 @@
 use bus_schema::VerticalSource;
 
 use crate::core::inputs::{AidingInput, EsgInput, ImuInput, VerticalSolution};
+use crate::core::vertical::ImuVertical;
 use crate::files::ServiceConfig;
 
 /// The vertical of the working steps.
@@ -37,13 +38,19 @@ pub enum Vertical {
         /// 1σ of roll and of pitch, rad.
         sigma: f64,
     },
+    /// The IMU vertical filter (docs/vertical.md §4, §9), with `[imu] grade = "mems" | "fog"`.
+    Imu(Box<ImuVertical>),
 }
 
 impl Vertical {
     /// The vertical `config` asks for.
     pub fn from_config(config: &ServiceConfig) -> Self {
-        Vertical::Given {
-            sigma: (config.noise.roll_pitch_noise_arcsec / 3600.0).to_radians(),
+        match config.imu.vertical_config() {
+            // Latitude and height until the first aiding position, which `on_aiding` sets.
+            Some(cfg) => Vertical::Imu(Box::new(ImuVertical::new(cfg, 0.0, 0.0))),
+            None => Vertical::Given {
+                sigma: (config.noise.roll_pitch_noise_arcsec / 3600.0).to_radians(),
+            },
         }
     }
 
@@ -51,6 +58,7 @@ impl Vertical {
     pub fn source(&self) -> VerticalSource {
         match self {
             Vertical::Given { .. } => VerticalSource::Given,
+            Vertical::Imu(_) => VerticalSource::Imu,
         }
     }
 
@@ -62,6 +70,7 @@ impl Vertical {
             Vertical::Given { .. } => {
                 let _ = imu;
             }
+            Vertical::Imu(v) => v.on_imu(imu),
         }
     }
 
@@ -72,22 +81,46 @@ impl Vertical {
             Vertical::Given { .. } => {
                 let _ = aiding;
             }
+            Vertical::Imu(v) => v.on_aiding(aiding),
         }
     }
 
     /// The vertical at the ESG step `esg`; `paired`: the IMU sample of `esg.t_ns` was given.
     #[inline]
     pub fn solution(&mut self, esg: &EsgInput, paired: bool) -> VerticalSolution {
-        match *self {
+        match self {
             Vertical::Given { sigma } => {
                 let _ = paired;
                 VerticalSolution {
                     roll: esg.roll,
                     pitch: esg.pitch,
-                    sigma_roll: sigma,
-                    sigma_pitch: sigma,
+                    sigma_roll: *sigma,
+                    sigma_pitch: *sigma,
                 }
             }
+            // A step without its IMU sample keeps the filter's last attitude.
+            Vertical::Imu(v) => v.solution(esg),
+        }
+    }
+
+    /// Whether [`Vertical::on_heading`] would use a heading now (the filter's azimuth slaving
+    /// runs at a sub-rate): the caller computes a deferred heading σ only then.
+    #[inline]
+    pub fn wants_heading(&self) -> bool {
+        match self {
+            Vertical::Given { .. } => false,
+            Vertical::Imu(v) => v.filter().wants_heading(),
+        }
+    }
+
+    /// The triad's heading and σ after a step that solved one (not degraded).
+    #[inline]
+    pub fn on_heading(&mut self, heading: f64, sigma: f64) {
+        match self {
+            Vertical::Given { .. } => {
+                let _ = (heading, sigma);
+            }
+            Vertical::Imu(v) => v.on_heading(heading, sigma),
         }
     }
 }

@@ -408,6 +408,15 @@ impl VerticalFilter {
         }
     }
 
+    /// Whether [`VerticalFilter::heading_aid`] would use a heading given now.
+    pub fn wants_heading(&self) -> bool {
+        self.leveling.is_some()
+            || !self.azimuth_aided
+            || self
+                .last_heading_update_s
+                .is_none_or(|t| self.t_s - t >= self.cfg.heading_aid_interval_s)
+    }
+
     /// The triad's heading (rad, [0, 2π)) and its σ, after each ESG step: the first aid (or a
     /// jump beyond the linear range) sets the azimuth, later ones update it at most once per
     /// `heading_aid_interval_s` with a low gain (§4, §6).
