@@ -1,6 +1,6 @@
 //! Baseline (c): the same pipeline shape over a Unix domain stream socket with bincode
 //! framing (`u32` little-endian length, then the payload in bincode's fixed-int encoding: 120
-//! bytes for the ESG sample, 88 for the attitude, as on the bus). The relay
+//! bytes for the ESG sample, 104 for the attitude, as on the bus). The relay
 //! (`ssgc-bench relay-uds`) blocks in `read`, decodes, builds the reply, encodes and writes
 //! it back; the bench writes a whole frame with one `write` and busy-polls a non-blocking
 //! `read` for the reply, as it polls the other pipelines.
@@ -69,6 +69,8 @@ pub struct WireAttitude {
     pub source_seq: u64,
     pub source_publish_mono_ns: u64,
     pub heading_rate_rad_s: f64,
+    pub roll_sigma_rad: f64,
+    pub pitch_sigma_rad: f64,
 }
 
 /// The bincode configuration of the frames.
@@ -266,6 +268,8 @@ pub fn relay(socket: &Path) -> Result<(), BenchError> {
             source_seq: s.seq,
             source_publish_mono_ns: s.publish_mono_ns,
             heading_rate_rad_s: 0.0,
+            roll_sigma_rad: 0.0,
+            pitch_sigma_rad: 0.0,
         };
         let len = encode_frame(&answer, &mut out)?;
         stream
@@ -305,6 +309,8 @@ mod tests {
             source_seq: 7,
             source_publish_mono_ns: 42,
             heading_rate_rad_s: 0.0,
+            roll_sigma_rad: 0.0,
+            pitch_sigma_rad: 0.0,
         };
         let n = encode_frame(&a, &mut buf).unwrap();
         assert_eq!(n - 4, core::mem::size_of::<bus_schema::AttitudeSolution>());
