@@ -1,5 +1,6 @@
-//! The accuracy baseline: a short Monte Carlo of a 6 h correction and a 6 h calibration run
-//! (`scenarios/mc-6h-*.toml`, seeds 1–10, a-priori errors drawn from the prior), whose heading
+//! The accuracy baseline: a short Monte Carlo of a 6 h correction and a 6 h calibration run, and
+//! of the correction with the FOG IMU vertical (`scenarios/mc-6h-*.toml`, seeds 1–10, a-priori
+//! errors drawn from the prior), whose heading
 //! RMS, NEES and ±3σ containment are compared with `lab/tests/baselines/mc.json`:
 //!
 //! - a figure **worse** by more than 10 % fails (the filter got worse);
@@ -127,14 +128,25 @@ fn judge(name: &str, sense: Sense, was: f64, now: f64) -> Option<String> {
 
 #[test]
 fn accuracy_stays_at_the_baseline() {
+    // The IMU vertical's case keeps the heading's figures only: its ESG states are not yet
+    // consistent (the vertical's constant tilt error is bounded in R, not considered;
+    // docs/vertical.md §10), and a baseline must not enshrine that.
     let scenarios = [
-        ("correction_6h", "scenarios/mc-6h-correction.toml"),
-        ("calibration_6h", "scenarios/mc-6h-calibration.toml"),
+        ("correction_6h", "scenarios/mc-6h-correction.toml", false),
+        ("calibration_6h", "scenarios/mc-6h-calibration.toml", false),
+        (
+            "correction_6h_fog",
+            "scenarios/mc-6h-correction-fog.toml",
+            true,
+        ),
     ];
     let mut measured = serde_json::Map::new();
     let mut judged = Vec::new();
-    for (key, file) in scenarios {
-        let figs = figures(&run(file, &options(RUNS, 2)));
+    for (key, file, heading_only) in scenarios {
+        let mut figs = figures(&run(file, &options(RUNS, 2)));
+        if heading_only {
+            figs.retain(|(name, _, _)| name.starts_with("heading_"));
+        }
         eprintln!("{key}: {figs:?}");
         let values: serde_json::Map<String, serde_json::Value> = figs
             .iter()
