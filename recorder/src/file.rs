@@ -34,8 +34,8 @@ use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
 use bus_schema::{AidingSample, AttitudeSolution, EsgSample, ImuSample, StatusSample, TruthSample};
-use mcap::read::{MessageStream, Options};
-use mcap::records::MessageHeader;
+use mcap::read::{MessageStream, Options, Summary};
+use mcap::records::{ChunkIndex, MessageHeader};
 use mcap::McapError;
 
 use crate::json::{self, DecodeError, Payload};
@@ -113,6 +113,24 @@ impl Recorded {
             Recorded::Attitude(s) => json::encode_into(s, out),
             Recorded::Status(s) => json::encode_into(s, out),
         }
+    }
+
+    /// Decodes a message's bytes: those written by this crate through the fast path, with no
+    /// UTF-8 check of the whole message; any other through the strict decoder.
+    fn decode_bytes(kind: Kind, bytes: &[u8]) -> Result<Recorded, DecodeError> {
+        let fast = match kind {
+            Kind::Esg => EsgSample::scan_bytes(bytes).map(Recorded::Esg),
+            Kind::Imu => ImuSample::scan_bytes(bytes).map(Recorded::Imu),
+            Kind::Aiding => AidingSample::scan_bytes(bytes).map(Recorded::Aiding),
+            Kind::Truth => TruthSample::scan_bytes(bytes).map(Recorded::Truth),
+            Kind::Attitude => AttitudeSolution::scan_bytes(bytes).map(Recorded::Attitude),
+            Kind::Status => StatusSample::scan_bytes(bytes).map(Recorded::Status),
+        };
+        if let Some(sample) = fast {
+            return Ok(sample);
+        }
+        let text = std::str::from_utf8(bytes).map_err(|e| DecodeError::Syntax(e.to_string()))?;
+        Recorded::decode(kind, text)
     }
 
     fn decode(kind: Kind, text: &str) -> Result<Recorded, DecodeError> {
@@ -247,13 +265,24 @@ impl Compression {
     }
 }
 
+/// Bytes of the service's outputs held back before they are written as chunks of their own.
+const OUTPUT_CHUNK_BYTES: usize = 1 << 20;
+
 /// Writes a recording. Messages go into chunks; [`RecordingWriter::flush`] closes the current
 /// chunk, so a recorder killed afterwards loses only what came after the last flush.
+///
+/// The service's outputs ([`Kind::is_output`]) are held back and written as chunks of their own
+/// (at [`OUTPUT_CHUNK_BYTES`], a flush and the end), so the inputs' chunks hold inputs only and
+/// [`Recording::entries_of`] the inputs decompresses no output chunk. Each chunk is in log order;
+/// chunks of the two kinds overlap in time, which MCAP readers order by the chunk index.
 pub struct RecordingWriter {
     path: PathBuf,
     writer: mcap::Writer<BufWriter<File>>,
     channels: [Option<(u16, u32)>; Kind::ALL.len()],
     buf: Vec<u8>,
+    /// Encoded outputs not written yet, back to back, and their headers with their end in it.
+    held: Vec<u8>,
+    held_headers: Vec<(MessageHeader, usize)>,
 }
 
 impl RecordingWriter {
@@ -278,6 +307,8 @@ impl RecordingWriter {
             writer,
             channels: [None; Kind::ALL.len()],
             buf: Vec::with_capacity(4096),
+            held: Vec::with_capacity(OUTPUT_CHUNK_BYTES + 4096),
+            held_headers: Vec::new(),
         };
         let metadata = mcap::records::Metadata {
             name: "ssgc".to_owned(),
@@ -351,25 +382,54 @@ impl RecordingWriter {
             publish_time: sample.t_ns(),
         };
         *sequence = sequence.wrapping_add(1);
+        let encode_error = |e: serde_json::Error| RecordingError::Write {
+            path: self.path.clone(),
+            detail: e.to_string(),
+        };
+        if kind.is_output() {
+            sample.encode_into(&mut self.held).map_err(encode_error)?;
+            self.held_headers.push((header, self.held.len()));
+            if self.held.len() >= OUTPUT_CHUNK_BYTES {
+                self.write_held()?;
+            }
+            return Ok(());
+        }
         self.buf.clear();
-        sample
-            .encode_into(&mut self.buf)
-            .map_err(|e| RecordingError::Write {
-                path: self.path.clone(),
-                detail: e.to_string(),
-            })?;
+        sample.encode_into(&mut self.buf).map_err(encode_error)?;
         self.writer
             .write_to_known_channel(&header, &self.buf)
             .map_err(|e| write_error(&self.path, e))
     }
 
-    /// Closes the current chunk and flushes it to the file.
+    /// Closes the inputs' chunk, writes the held outputs as chunks of their own and closes the
+    /// last of them.
+    fn write_held(&mut self) -> Result<(), RecordingError> {
+        if self.held_headers.is_empty() {
+            return Ok(());
+        }
+        let error = |e| write_error(&self.path, e);
+        self.writer.flush().map_err(error)?;
+        let mut start = 0;
+        for (header, end) in &self.held_headers {
+            self.writer
+                .write_to_known_channel(header, &self.held[start..*end])
+                .map_err(error)?;
+            start = *end;
+        }
+        self.held.clear();
+        self.held_headers.clear();
+        self.writer.flush().map_err(error)
+    }
+
+    /// Closes the current chunk (the held outputs written) and flushes it to the file.
     pub fn flush(&mut self) -> Result<(), RecordingError> {
+        self.write_held()?;
         self.writer.flush().map_err(|e| write_error(&self.path, e))
     }
 
     /// Writes the summary and footer and closes the file; returns its size in bytes.
     pub fn finish(mut self) -> Result<u64, RecordingError> {
+        self.write_held()?;
         self.writer
             .finish()
             .map_err(|e| write_error(&self.path, e))?;
@@ -394,6 +454,9 @@ fn write_error(path: &Path, e: McapError) -> RecordingError {
 pub struct Recording {
     path: PathBuf,
     bytes: Vec<u8>,
+    /// The summary of a finished file with a chunk index for every chunk: its readers go chunk
+    /// by chunk and skip the chunks without a topic they read. `None`: read linearly.
+    summary: Option<Summary>,
 }
 
 impl Recording {
@@ -408,10 +471,25 @@ impl Recording {
                 path: path.to_path_buf(),
             });
         }
+        // A summary that does not read or leaves chunks out: the linear reader says what is wrong.
+        let summary = if finished(&bytes) {
+            Summary::read(&bytes)
+                .ok()
+                .flatten()
+                .filter(indexes_every_chunk)
+        } else {
+            None
+        };
         Ok(Recording {
             path: path.to_path_buf(),
             bytes,
+            summary,
         })
+    }
+
+    /// Whether the readers go through the chunk index (a finished file) or linearly.
+    pub fn is_indexed(&self) -> bool {
+        self.summary.is_some()
     }
 
     /// The file.
@@ -447,39 +525,113 @@ impl Recording {
     /// structure checked (chunk CRCs, channels, schemas) but no message decoded: a fast first
     /// look. Ends with [`RecordingError::Truncated`] at a torn end, as [`Recording::entries`].
     pub fn headers(&self) -> Headers<'_> {
-        Headers(self.entries_of(&[]))
+        Headers(self.reader(&[], &Kind::ALL))
+    }
+
+    /// [`Recording::headers`] of the chunks that hold a message of `kinds` (with the other
+    /// topics' messages in those chunks): the structure of what a replay of `kinds` reads.
+    pub fn headers_of(&self, kinds: &[Kind]) -> Headers<'_> {
+        Headers(self.reader(&[], kinds))
     }
 
     /// Every message in file order: those of the topics `kinds` decoded, the others as their
     /// topic and `t_ns` only (one pass for counts of everything and samples of a few topics).
     pub fn messages(&self, kinds: &[Kind]) -> Messages<'_> {
-        Messages(self.entries_of(kinds))
+        Messages(self.reader(kinds, &Kind::ALL))
     }
 
-    /// [`Recording::entries`] of the topics `kinds` only: the messages of the others are
-    /// checked for their channel but not decoded (a replay of the inputs skips the attitude and
-    /// status, half of a recording's messages).
+    /// [`Recording::entries`] of the topics `kinds` only, in file order: a chunk without a
+    /// message of `kinds` is not decompressed (a finished file), the other topics' messages are
+    /// checked for their channel but not decoded.
     pub fn entries_of(&self, kinds: &[Kind]) -> Entries<'_> {
-        let stream = MessageStream::new_with_options(
-            &self.bytes,
-            Options::IgnoreEndMagic | Options::ValidateChunkCrcs,
-        );
+        self.reader(kinds, kinds)
+    }
+
+    /// Messages of the chunks holding a topic of `read`, those of `decoded` decoded.
+    fn reader(&self, decoded: &[Kind], read: &[Kind]) -> Entries<'_> {
+        let source = match &self.summary {
+            Some(summary) => {
+                let ids: Vec<u16> = summary
+                    .channels
+                    .values()
+                    .filter(|c| Kind::from_service(&c.topic).is_some_and(|k| read.contains(&k)))
+                    .map(|c| c.id)
+                    .collect();
+                let mut chunks: Vec<&ChunkIndex> = summary
+                    .chunk_indexes
+                    .iter()
+                    .filter(|c| c.message_index_offsets.keys().any(|id| ids.contains(id)))
+                    .collect();
+                chunks.sort_by_key(|c| c.chunk_start_offset);
+                Source::Indexed {
+                    summary,
+                    bytes: &self.bytes,
+                    chunks,
+                    next: 0,
+                    current: None,
+                    channels_checked: false,
+                }
+            }
+            None => Source::Linear(
+                MessageStream::new_with_options(
+                    &self.bytes,
+                    Options::IgnoreEndMagic | Options::ValidateChunkCrcs,
+                )
+                .map_err(|e| e.to_string()),
+            ),
+        };
         Entries {
             path: &self.path,
-            stream: stream.map_err(|e| e.to_string()),
+            source,
             checked: Vec::new(),
-            wanted: kinds.to_vec(),
+            wanted: decoded.to_vec(),
             messages: 0,
             done: false,
-            finished: self.bytes.ends_with(mcap::MAGIC) && self.bytes.len() > 2 * mcap::MAGIC.len(),
+            finished: finished(&self.bytes),
         }
     }
+}
+
+/// The file ends with the closing magic (a finished recording).
+fn finished(bytes: &[u8]) -> bool {
+    bytes.ends_with(mcap::MAGIC) && bytes.len() > 2 * mcap::MAGIC.len()
+}
+
+/// Every chunk of the summary's statistics is in its index, with its channels.
+fn indexes_every_chunk(summary: &Summary) -> bool {
+    let chunks = summary.stats.as_ref().map(|s| s.chunk_count as usize);
+    chunks == Some(summary.chunk_indexes.len())
+        && summary
+            .chunk_indexes
+            .iter()
+            .all(|c| !c.message_index_offsets.is_empty())
+}
+
+/// The messages of one chunk.
+type ChunkMessages<'a> = Box<dyn Iterator<Item = Result<mcap::Message<'a>, McapError>> + 'a>;
+
+/// Where [`Entries`] reads from.
+// One per pass over a file, never moved per message: boxing the stream gains nothing.
+#[allow(clippy::large_enum_variant)]
+enum Source<'a> {
+    /// Record by record (a torn file, or one without a chunk index).
+    Linear(Result<MessageStream<'a>, String>),
+    /// The chunks of the index that hold a topic read, in file order.
+    Indexed {
+        summary: &'a Summary,
+        bytes: &'a [u8],
+        chunks: Vec<&'a ChunkIndex>,
+        next: usize,
+        current: Option<ChunkMessages<'a>>,
+        /// Every channel of the summary was checked (also those of chunks skipped).
+        channels_checked: bool,
+    },
 }
 
 /// Iterator of [`Recording::entries`].
 pub struct Entries<'a> {
     path: &'a Path,
-    stream: Result<MessageStream<'a>, String>,
+    source: Source<'a>,
     /// Channel ids already checked, with their topic.
     checked: Vec<(u16, Kind)>,
     /// The topics decoded and yielded.
@@ -580,22 +732,60 @@ impl Iterator for Headers<'_> {
     }
 }
 
-impl Entries<'_> {
+impl<'a> Entries<'a> {
+    /// The next MCAP message of the source; `Err` for a channel or a structure refused before
+    /// any message.
+    fn next_raw(&mut self) -> Result<Option<Result<mcap::Message<'a>, McapError>>, RecordingError> {
+        match &mut self.source {
+            Source::Linear(Ok(stream)) => Ok(stream.next()),
+            Source::Linear(Err(detail)) => Err(RecordingError::Corrupt {
+                path: self.path.to_path_buf(),
+                messages: 0,
+                detail: detail.clone(),
+            }),
+            Source::Indexed {
+                summary,
+                bytes,
+                chunks,
+                next,
+                current,
+                channels_checked,
+            } => {
+                if !*channels_checked {
+                    *channels_checked = true;
+                    let summary: &Summary = summary;
+                    let mut channels: Vec<_> = summary.channels.values().collect();
+                    channels.sort_by_key(|c| c.id);
+                    for channel in channels {
+                        self.check_channel(channel)?;
+                    }
+                    return self.next_raw();
+                }
+                loop {
+                    if let Some(message) = current.as_mut().and_then(Iterator::next) {
+                        return Ok(Some(message));
+                    }
+                    let Some(index) = chunks.get(*next) else {
+                        return Ok(None);
+                    };
+                    *next += 1;
+                    match summary.stream_chunk(bytes, index) {
+                        Ok(messages) => *current = Some(Box::new(messages)),
+                        Err(e) => return Ok(Some(Err(e))),
+                    }
+                }
+            }
+        }
+    }
+
     /// The next message, decoded if its topic is wanted; `None` at the end.
     fn next_message(&mut self) -> Option<Result<Message, RecordingError>> {
         if self.done {
             return None;
         }
-        let next = match &mut self.stream {
-            Ok(stream) => stream.next(),
-            Err(detail) => {
-                let detail = detail.clone();
-                return self.failed(RecordingError::Corrupt {
-                    path: self.path.to_path_buf(),
-                    messages: 0,
-                    detail,
-                });
-            }
+        let next = match self.next_raw() {
+            Ok(next) => next,
+            Err(e) => return self.failed(e),
         };
         let message = match next {
             None if self.finished => {
@@ -635,9 +825,7 @@ impl Entries<'_> {
             self.messages += 1;
             return Some(Ok(Message::Skipped(kind, message.publish_time)));
         }
-        let decoded = std::str::from_utf8(&message.data)
-            .map_err(|e| DecodeError::Syntax(e.to_string()))
-            .and_then(|text| Recorded::decode(kind, text));
+        let decoded = Recorded::decode_bytes(kind, &message.data);
         match decoded {
             Ok(sample) => {
                 self.messages += 1;
@@ -654,5 +842,139 @@ impl Entries<'_> {
                 source,
             }),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn temp(name: &str) -> PathBuf {
+        std::env::temp_dir().join(format!("ssgc-file-{name}-{}.mcap", std::process::id()))
+    }
+
+    /// 20 000 steps of ESG with an attitude each, aiding and status now and then.
+    fn interleaved(path: &Path) -> Vec<Recorded> {
+        let mut w = RecordingWriter::create(path, Compression::Zstd, "test").unwrap();
+        let mut written = Vec::new();
+        for i in 0..20_000u64 {
+            let t_ns = 1_000_000_000 + i * 10_000_000;
+            let mut samples = vec![];
+            if i % 100 == 0 {
+                samples.push(Recorded::Aiding(AidingSample {
+                    seq: i / 100,
+                    t_ns,
+                    lat_rad: 1.0 + i as f64 * 1e-9,
+                    ..AidingSample::default()
+                }));
+            }
+            samples.push(Recorded::Esg(EsgSample {
+                seq: i,
+                t_ns,
+                h1_pickoff: [0.0, (i as f64).sin() * 1e-3, 1.0],
+                ..EsgSample::default()
+            }));
+            samples.push(Recorded::Attitude(AttitudeSolution {
+                seq: i,
+                t_ns,
+                heading_rad: i as f64 * 1e-4,
+                ..AttitudeSolution::default()
+            }));
+            if i % 1000 == 999 {
+                samples.push(Recorded::Status(StatusSample {
+                    seq: i / 1000,
+                    t_ns,
+                    ..StatusSample::default()
+                }));
+                w.flush().unwrap();
+            }
+            for s in samples {
+                w.write(&s, t_ns + 1).unwrap();
+                written.push(s);
+            }
+        }
+        w.finish().unwrap();
+        written
+    }
+
+    #[test]
+    fn outputs_have_chunks_of_their_own_and_the_index_reads_what_the_linear_reader_does() {
+        let path = temp("layout");
+        let written = interleaved(&path);
+        let recording = Recording::open(&path).unwrap();
+        assert!(recording.is_indexed());
+        let summary = recording.summary.as_ref().unwrap();
+        let kind_of = |id: &u16| Kind::from_service(&summary.channels[id].topic).unwrap();
+        let (mut input_chunks, mut output_chunks) = (0, 0);
+        for chunk in &summary.chunk_indexes {
+            let outputs: Vec<bool> = chunk
+                .message_index_offsets
+                .keys()
+                .map(|id| kind_of(id).is_output())
+                .collect();
+            assert!(
+                outputs.iter().all(|o| *o) || outputs.iter().all(|o| !*o),
+                "a chunk mixes inputs and outputs"
+            );
+            if outputs[0] {
+                output_chunks += 1;
+            } else {
+                input_chunks += 1;
+            }
+        }
+        assert!(
+            input_chunks > 1 && output_chunks > 1,
+            "{input_chunks} {output_chunks}"
+        );
+
+        // The index reads the inputs, and every topic, as the linear reader does.
+        let linear = Recording {
+            path: path.clone(),
+            bytes: recording.bytes.clone(),
+            summary: None,
+        };
+        let read = |r: &Recording, kinds: &[Kind]| -> Vec<Recorded> {
+            r.entries_of(kinds).map(|e| e.unwrap().sample).collect()
+        };
+        let inputs = read(&recording, &Kind::INPUTS);
+        assert_eq!(inputs, read(&linear, &Kind::INPUTS));
+        let expected: Vec<Recorded> = written
+            .iter()
+            .copied()
+            .filter(|s| Kind::INPUTS.contains(&s.kind()))
+            .collect();
+        assert_eq!(inputs, expected, "the inputs in their written order");
+        let mut every = read(&recording, &Kind::ALL);
+        let mut every_linear = read(&linear, &Kind::ALL);
+        assert_eq!(every.len(), written.len());
+        every.sort_by_key(|s| (s.t_ns(), s.kind().service()));
+        every_linear.sort_by_key(|s| (s.t_ns(), s.kind().service()));
+        assert_eq!(every, every_linear);
+        let headers: Vec<_> = recording.headers_of(&[Kind::Attitude]).collect();
+        assert_eq!(
+            headers.len(),
+            20_020,
+            "the output chunks: attitudes and status only"
+        );
+
+        // A torn copy (no summary) is read linearly up to its tear.
+        let torn = temp("layout-torn");
+        std::fs::write(&torn, &recording.bytes[..recording.bytes.len() / 2]).unwrap();
+        let torn_recording = Recording::open(&torn).unwrap();
+        assert!(!torn_recording.is_indexed());
+        let mut n = 0;
+        for e in torn_recording.entries_of(&Kind::INPUTS) {
+            match e {
+                Ok(e) => {
+                    assert_eq!(e.sample, expected[n]);
+                    n += 1;
+                }
+                Err(RecordingError::Truncated { .. }) => break,
+                Err(e) => panic!("{e}"),
+            }
+        }
+        assert!(n > 1000, "{n}");
+        std::fs::remove_file(&path).ok();
+        std::fs::remove_file(&torn).ok();
     }
 }

@@ -62,8 +62,147 @@ pub trait Field: Sized {
     fn read(v: &Value) -> Result<Self, String>;
     /// Reads the value straight from the parser, with the rules of [`Field::read`].
     fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Self, D::Error>;
+    /// Reads the value in the form [`Field::write`] gives it, or `None` (then the strict decoder
+    /// decides); never accepts what [`Field::deserialize`] refuses.
+    fn scan(c: &mut Scan<'_>) -> Option<Self>;
     /// The JSON Schema of the value.
     fn schema() -> Value;
+}
+
+/// A cursor over a JSON message in the exact form this module writes (no whitespace, fields in
+/// declaration order): the fast path of [`Payload::decode`]. Anything else makes it give up
+/// (`None`), and the strict decoder reads the message and names what is wrong.
+pub struct Scan<'a> {
+    bytes: &'a [u8],
+    at: usize,
+}
+
+impl<'a> Scan<'a> {
+    fn new(bytes: &'a [u8]) -> Self {
+        Scan { bytes, at: 0 }
+    }
+
+    /// Steps over `lit`.
+    fn lit(&mut self, lit: &[u8]) -> Option<()> {
+        let end = self.at.checked_add(lit.len())?;
+        (self.bytes.get(self.at..end)? == lit).then(|| self.at = end)
+    }
+
+    /// Steps over `"name":`.
+    fn key(&mut self, name: &str) -> Option<()> {
+        self.lit(b"\"")?;
+        self.lit(name.as_bytes())?;
+        self.lit(b"\":")
+    }
+
+    fn peek(&self) -> Option<u8> {
+        self.bytes.get(self.at).copied()
+    }
+
+    /// Digits `[0-9]+` from here; their count.
+    fn digits(&mut self) -> usize {
+        let n = self.bytes[self.at..]
+            .iter()
+            .take_while(|b| b.is_ascii_digit())
+            .count();
+        self.at += n;
+        n
+    }
+
+    /// A JSON integer without sign or leading zero, at most `max`.
+    fn unsigned(&mut self, max: u64) -> Option<u64> {
+        let start = self.at;
+        let n = self.digits();
+        if n == 0 || (n > 1 && self.bytes[start] == b'0') {
+            return None;
+        }
+        let mut v: u64 = 0;
+        for &b in &self.bytes[start..self.at] {
+            v = v.checked_mul(10)?.checked_add(u64::from(b - b'0'))?;
+        }
+        (v <= max).then_some(v)
+    }
+
+    /// A JSON number with a fraction or an exponent (the form of a written `f64`), `null` (NaN)
+    /// or `"Infinity"` / `"-Infinity"`. Integers, out-of-range and underflowing numbers are left
+    /// to the strict decoder.
+    fn float(&mut self) -> Option<f64> {
+        match self.peek()? {
+            b'n' => return self.lit(b"null").map(|()| f64::NAN),
+            b'"' => {
+                if self.lit(b"\"Infinity\"").is_some() {
+                    return Some(f64::INFINITY);
+                }
+                return self.lit(b"\"-Infinity\"").map(|()| f64::NEG_INFINITY);
+            }
+            _ => {}
+        }
+        let start = self.at;
+        if self.peek() == Some(b'-') {
+            self.at += 1;
+        }
+        let int = self.at;
+        let n = self.digits();
+        if n == 0 || (n > 1 && self.bytes[int] == b'0') {
+            return None;
+        }
+        let mut real = false;
+        let mut mantissa_end = self.at;
+        if self.peek() == Some(b'.') {
+            self.at += 1;
+            if self.digits() == 0 {
+                return None;
+            }
+            mantissa_end = self.at;
+            real = true;
+        }
+        if matches!(self.peek(), Some(b'e' | b'E')) {
+            self.at += 1;
+            if matches!(self.peek(), Some(b'+' | b'-')) {
+                self.at += 1;
+            }
+            if self.digits() == 0 {
+                return None;
+            }
+            real = true;
+        }
+        if !real {
+            return None;
+        }
+        let token = &self.bytes[start..self.at];
+        // SAFETY: the token is the ASCII bytes `-0-9.eE+` just matched, so valid UTF-8.
+        let token = unsafe { std::str::from_utf8_unchecked(token) };
+        // The standard parser rounds correctly, as serde_json's `float_roundtrip` does.
+        let v: f64 = token.parse().ok()?;
+        let underflow = || {
+            self.bytes[int..mantissa_end]
+                .iter()
+                .any(|b| (b'1'..=b'9').contains(b))
+        };
+        (v.is_finite() && (v != 0.0 || !underflow())).then_some(v)
+    }
+
+    /// A JSON string without escapes or control characters.
+    fn string(&mut self) -> Option<&'a str> {
+        self.lit(b"\"")?;
+        let start = self.at;
+        while let Some(b) = self.peek() {
+            match b {
+                b'"' => {
+                    let s = std::str::from_utf8(&self.bytes[start..self.at]).ok()?;
+                    self.at += 1;
+                    return Some(s);
+                }
+                b'\\' | 0..=0x1f => return None,
+                _ => self.at += 1,
+            }
+        }
+        None
+    }
+
+    fn at_end(&self) -> bool {
+        self.at == self.bytes.len()
+    }
 }
 
 /// [`Field::deserialize`] as a seed.
@@ -210,6 +349,9 @@ impl Field for u64 {
     fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
         d.deserialize_u64(Unsigned(u64::MAX, "an unsigned 64-bit integer"))
     }
+    fn scan(c: &mut Scan<'_>) -> Option<Self> {
+        c.unsigned(u64::MAX)
+    }
     fn schema() -> Value {
         serde_json::json!({"type": "integer", "minimum": 0})
     }
@@ -227,6 +369,9 @@ impl Field for u32 {
     fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
         d.deserialize_u64(Unsigned(u32::MAX.into(), "an unsigned 32-bit integer"))
             .map(|v| v as u32)
+    }
+    fn scan(c: &mut Scan<'_>) -> Option<Self> {
+        c.unsigned(u32::MAX.into()).map(|v| v as u32)
     }
     fn schema() -> Value {
         serde_json::json!({"type": "integer", "minimum": 0, "maximum": u32::MAX})
@@ -256,6 +401,9 @@ impl Field for f64 {
     }
     fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
         d.deserialize_any(Float)
+    }
+    fn scan(c: &mut Scan<'_>) -> Option<Self> {
+        c.float()
     }
     fn schema() -> Value {
         serde_json::json!({
@@ -294,6 +442,19 @@ impl Field for StreamSource {
     fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
         d.deserialize_map(Source)
     }
+    fn scan(c: &mut Scan<'_>) -> Option<Self> {
+        c.lit(b"{")?;
+        c.key("pid")?;
+        let pid = u32::scan(c)?;
+        c.lit(b",")?;
+        c.key("name")?;
+        let name = c.string()?;
+        c.lit(b"}")?;
+        if pid == 0 && name.is_empty() {
+            return Some(StreamSource::default());
+        }
+        Some(StreamSource::new(name, pid))
+    }
     fn schema() -> Value {
         serde_json::json!({
             "type": "object",
@@ -328,6 +489,18 @@ impl<T: Field + Copy + Default, const N: usize> Field for [T; N] {
     fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
         d.deserialize_tuple(N, Array::<T, N>(PhantomData))
     }
+    fn scan(c: &mut Scan<'_>) -> Option<Self> {
+        c.lit(b"[")?;
+        let mut out = [T::default(); N];
+        for (i, slot) in out.iter_mut().enumerate() {
+            if i > 0 {
+                c.lit(b",")?;
+            }
+            *slot = T::scan(c)?;
+        }
+        c.lit(b"]")?;
+        Some(out)
+    }
     fn schema() -> Value {
         serde_json::json!({"type": "array", "items": T::schema(), "minItems": N, "maxItems": N})
     }
@@ -356,11 +529,27 @@ pub trait Payload: Sized {
         d: D,
         problem: &mut Option<DecodeError>,
     ) -> Result<Self, D::Error>;
+    /// Reads a message in the exact form [`Payload::write_json`] gives it (see [`Scan`]), or
+    /// `None`.
+    fn scan(text: &str) -> Option<Self> {
+        Self::scan_bytes(text.as_bytes())
+    }
+    /// [`Payload::scan`] of the message's bytes (no UTF-8 check of the whole message first).
+    fn scan_bytes(bytes: &[u8]) -> Option<Self>;
     /// The JSON Schema of the payload.
     fn json_schema() -> Value;
 
-    /// Decodes a JSON message, without building a [`Value`] tree.
+    /// Decodes a JSON message, without building a [`Value`] tree: the message as written by
+    /// this module by [`Payload::scan`], any other by the strict decoder.
     fn decode(text: &str) -> Result<Self, DecodeError> {
+        if let Some(v) = Self::scan(text) {
+            return Ok(v);
+        }
+        Self::decode_strict(text)
+    }
+
+    /// [`Payload::decode`] without the fast path.
+    fn decode_strict(text: &str) -> Result<Self, DecodeError> {
         let mut problem = None;
         let mut de = serde_json::Deserializer::from_str(text);
         let value = Self::deserialize_typed(&mut de, &mut problem).and_then(|v| {
@@ -492,6 +681,23 @@ macro_rules! payload {
                     }
                 }
                 d.deserialize_map(V(problem))
+            }
+
+            fn scan_bytes(bytes: &[u8]) -> Option<Self> {
+                let mut c = Scan::new(bytes);
+                c.lit(b"{")?;
+                let mut first = true;
+                $(
+                    if !first {
+                        c.lit(b",")?;
+                    }
+                    first = false;
+                    c.key(stringify!($f))?;
+                    let $f = <$ft as Field>::scan(&mut c)?;
+                )*
+                let _ = first;
+                c.lit(b"}")?;
+                c.at_end().then_some($ty { $($f,)* })
             }
 
             fn json_schema() -> Value {
@@ -815,6 +1021,182 @@ mod tests {
         }
         for text in mutations(&encode(&AttitudeSolution::default()).unwrap()) {
             agree::<AttitudeSolution>(&text);
+        }
+    }
+
+    /// The fast path never accepts what the strict decoder refuses, and reads the same value.
+    fn scan_agrees<T: Payload + std::fmt::Debug>(text: &str) {
+        if let Some(fast) = T::scan(text) {
+            match T::decode_strict(text) {
+                Ok(strict) => {
+                    assert_eq!(encode(&fast).unwrap(), encode(&strict).unwrap(), "{text}")
+                }
+                Err(e) => {
+                    panic!("{text}: the fast path accepted what the strict decoder refuses: {e}")
+                }
+            }
+        }
+    }
+
+    /// The message of `value` with one field's value at a time replaced by each of `tokens`,
+    /// the fields in their written order (the form the fast path reads).
+    fn in_place_mutations<T: Payload>(value: &T, tokens: &[&str]) -> Vec<String> {
+        let text = encode(value).unwrap();
+        let tree: Value = serde_json::from_str(&text).unwrap();
+        let schema = T::json_schema();
+        let names: Vec<&str> = schema["required"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|n| n.as_str().unwrap())
+            .collect();
+        // The one nested object, a StreamSource, is written pid first (the tree sorts keys).
+        let written = |v: &Value| match v {
+            Value::Object(o) => format!("{{\"pid\":{},\"name\":{}}}", o["pid"], o["name"]),
+            other => other.to_string(),
+        };
+        let fields: Vec<String> = names.iter().map(|n| written(&tree[*n])).collect();
+        let join = |fields: &[String]| {
+            let parts: Vec<String> = names
+                .iter()
+                .zip(fields)
+                .map(|(n, v)| format!("\"{n}\":{v}"))
+                .collect();
+            format!("{{{}}}", parts.join(","))
+        };
+        assert_eq!(
+            join(&fields),
+            text,
+            "the rebuilt message is the written one"
+        );
+        let mut out = vec![text.clone(), format!("{text} "), format!(" {text}")];
+        for i in 0..fields.len() {
+            for token in tokens {
+                let mut changed = fields.clone();
+                changed[i] = (*token).to_owned();
+                out.push(join(&changed));
+                if fields[i].starts_with('[') {
+                    let mut changed = fields.clone();
+                    changed[i] = fields[i].replacen('[', &format!("[{token},"), 1);
+                    out.push(join(&changed));
+                    changed[i] = fields[i].replacen(',', &format!(",{token},"), 1);
+                    out.push(join(&changed));
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn the_fast_path_reads_what_is_written_and_refuses_nothing_the_strict_decoder_would_not() {
+        const TOKENS: &[&str] = &[
+            "0",
+            "-0",
+            "1",
+            "-1",
+            "01",
+            "1.5",
+            "-1.5",
+            "01.5",
+            "1.",
+            ".5",
+            "1e",
+            "1e5",
+            "1E+5",
+            "1e-5",
+            "-0.0",
+            "0.0",
+            "1e400",
+            "-1e400",
+            "1e-400",
+            "0e-400",
+            "5e-324",
+            "2.5e-324",
+            "1.7976931348623157e308",
+            "1.7976931348623159e308",
+            "4294967295",
+            "4294967296",
+            "18446744073709551615",
+            "18446744073709551616",
+            "null",
+            "nul",
+            "true",
+            "\"Infinity\"",
+            "\"-Infinity\"",
+            "\"inf\"",
+            "\"\"",
+            "[]",
+            "[1.0]",
+            "{}",
+            "{\"pid\":1}",
+            "{\"pid\":1,\"name\":\"a\"}",
+            "{\"pid\":0,\"name\":\"\"}",
+            "{\"pid\":1,\"name\":\"a\\\"b\"}",
+            "{\"name\":\"a\",\"pid\":1}",
+            " 1.5",
+            "1.5 ",
+        ];
+        let mut values = hard_values(11);
+        let mut f = || values.next().unwrap();
+        for _ in 0..200 {
+            let esg = EsgSample {
+                seq: f().to_bits(),
+                h1_pickoff: [f(), f(), f()],
+                case_angle_rad: f(),
+                roll_rad: f64::NAN,
+                specific_force_mps2: [f(), f(), f64::NEG_INFINITY],
+                flags: f().to_bits() as u32,
+                ..EsgSample::default()
+            };
+            let text = encode(&esg).unwrap();
+            let fast = EsgSample::scan(&text).expect("a written message takes the fast path");
+            assert_eq!(encode(&fast).unwrap(), text);
+            scan_agrees::<EsgSample>(&text);
+        }
+        let status = StatusSample {
+            esg_source: StreamSource::new("ssgc-sim", 42),
+            imu_source: StreamSource::new("ünïcode ☃", 7),
+            ..StatusSample::default()
+        };
+        assert!(StatusSample::scan(&encode(&status).unwrap()).is_some());
+        for text in in_place_mutations(&status, TOKENS) {
+            scan_agrees::<StatusSample>(&text);
+        }
+        let esg = EsgSample {
+            h1_pickoff: [f(), f(), f()],
+            ..EsgSample::default()
+        };
+        for text in in_place_mutations(&esg, TOKENS) {
+            scan_agrees::<EsgSample>(&text);
+        }
+        for text in in_place_mutations(&AidingSample::default(), TOKENS) {
+            scan_agrees::<AidingSample>(&text);
+        }
+        for text in in_place_mutations(&ImuSample::default(), TOKENS) {
+            scan_agrees::<ImuSample>(&text);
+        }
+        for text in in_place_mutations(&TruthSample::default(), TOKENS) {
+            scan_agrees::<TruthSample>(&text);
+        }
+        for text in in_place_mutations(&AttitudeSolution::default(), TOKENS) {
+            scan_agrees::<AttitudeSolution>(&text);
+        }
+        for text in mutations(&encode(&status).unwrap()) {
+            scan_agrees::<StatusSample>(&text);
+        }
+        // Numbers the fast path leaves to the strict decoder, and those it reads.
+        let aiding = encode(&AidingSample::default()).unwrap();
+        for (token, fast) in [
+            ("1", false),
+            ("-0", false),
+            ("1e400", false),
+            ("1e-400", false),
+            ("1.5", true),
+            ("-0.0", true),
+            ("5e-324", true),
+        ] {
+            let text = aiding.replace("\"lat_rad\":0.0", &format!("\"lat_rad\":{token}"));
+            assert_eq!(AidingSample::scan(&text).is_some(), fast, "{token}");
         }
     }
 

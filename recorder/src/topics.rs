@@ -46,6 +46,12 @@ impl Kind {
     /// The inputs of the service: what a replay publishes by default.
     pub const INPUTS: [Kind; 2] = [Kind::Esg, Kind::Aiding];
 
+    /// The service's outputs (`attitude`, `status`): written to chunks of their own, so that a
+    /// replay of the inputs decompresses none of them.
+    pub fn is_output(self) -> bool {
+        matches!(self, Kind::Attitude | Kind::Status)
+    }
+
     /// The iceoryx2 service name, also the MCAP channel topic.
     pub fn service(self) -> &'static str {
         match self {

@@ -240,8 +240,9 @@ fn scan(recording: &Recording, services: &[Kind]) -> Result<Scan, RunError> {
         first_t_ns: None,
         truncated: None,
     };
-    // The structure and the topics, without decoding: the replay decodes as it goes.
-    for header in recording.headers() {
+    // The structure and the topics of the chunks replayed, without decoding: the replay
+    // decodes as it goes.
+    for header in recording.headers_of(services) {
         match header {
             Ok((kind, t_ns)) => {
                 if let Some(c) = s.counts.iter_mut().find(|(k, _)| *k == kind) {
