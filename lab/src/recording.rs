@@ -436,7 +436,13 @@ pub fn census(recording: &Recording, truth: Option<&Path>) -> Result<Census, Rec
     let mut c = Census::default();
     let mut truths = Vec::new();
     let decoded: &[Kind] = if truth.is_some() { &[Kind::Truth] } else { &[] };
-    for message in recording.messages(decoded) {
+    // A finished file: the attitudes counted by its statistics, their chunks not read.
+    let attitudes = recording.count(Kind::Attitude);
+    let read: &[Kind] = match attitudes {
+        Some(_) => &[Kind::Esg, Kind::Aiding, Kind::Truth],
+        None => &Kind::ALL,
+    };
+    for message in recording.messages_of(decoded, read) {
         let (kind, t_ns) = match message {
             Ok(Message::Skipped(kind, t_ns)) => (kind, t_ns),
             Ok(Message::Decoded(e)) => {
@@ -468,6 +474,9 @@ pub fn census(recording: &Recording, truth: Option<&Path>) -> Result<Census, Rec
             Kind::Attitude => c.attitude += 1,
             Kind::Imu | Kind::Status => {}
         }
+    }
+    if let (Some(n), None) = (attitudes, c.truncated_after) {
+        c.attitude = n;
     }
     if c.esg == 0 {
         return Err(RecordingRunError::NoEsg {

@@ -540,6 +540,26 @@ impl Recording {
         Messages(self.reader(kinds, &Kind::ALL))
     }
 
+    /// [`Recording::messages`] of the chunks that hold a message of `read` only (all chunks of a
+    /// file without an index): a census of the inputs that decompresses no output chunk.
+    pub fn messages_of(&self, decoded: &[Kind], read: &[Kind]) -> Messages<'_> {
+        Messages(self.reader(decoded, read))
+    }
+
+    /// The number of messages of `kind`, from the summary's statistics of a finished file.
+    pub fn count(&self, kind: Kind) -> Option<u64> {
+        let summary = self.summary.as_ref()?;
+        let counts = &summary.stats.as_ref()?.channel_message_counts;
+        Some(
+            summary
+                .channels
+                .values()
+                .filter(|c| c.topic == kind.service())
+                .map(|c| counts.get(&c.id).copied().unwrap_or(0))
+                .sum(),
+        )
+    }
+
     /// [`Recording::entries`] of the topics `kinds` only, in file order: a chunk without a
     /// message of `kinds` is not decompressed (a finished file), the other topics' messages are
     /// checked for their channel but not decoded.

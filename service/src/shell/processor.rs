@@ -25,8 +25,12 @@
 
 use std::path::PathBuf;
 
+use bus_schema::ports::PubSubService;
+use bus_schema::qos::Topic;
 use bus_schema::{monotonic_ns, AttitudeSolution};
+use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::ipc;
 use iceoryx2::service::port_factory::PortFactory;
 
 use crate::core::estimator::{Prior, StartMode, StateError};
@@ -295,50 +299,28 @@ impl Processor {
 
     fn drain_aiding(&mut self, bus: &Bus) -> Result<(), BusError> {
         loop {
-            let received = bus.aiding.receive().map_err(|source| BusError::Receive {
-                service: bus_schema::qos::AIDING_SERVICE,
-                source,
-            })?;
-            let Some(sample) = received else {
-                return Ok(());
-            };
-            let (origin, s) = (sample.origin(), *sample.payload());
-            drop(sample);
-            if !self
-                .aiding_origin
-                .check_on(&bus.aiding_service, origin)
-                .is_accepted()
-            {
-                self.pipeline.reject_foreign("aiding", s.seq);
-                continue;
+            match next_accepted(&bus.aiding, &bus.aiding_service, &mut self.aiding_origin)? {
+                Taken::Empty => return Ok(()),
+                Taken::Foreign(s) => self.pipeline.reject_foreign("aiding", s.seq),
+                // A rejection is counted and logged by the pipeline.
+                Taken::Sample(s, origin) => {
+                    let _ = self.pipeline.aiding(&s, origin, monotonic_ns());
+                }
             }
-            // A rejection is counted and logged by the pipeline.
-            let _ = self.pipeline.aiding(&s, origin.value(), monotonic_ns());
         }
     }
 
     /// Takes `ssgc/imu` into the pipeline while it wants more for the ESG step of `t_ns`.
     fn take_imu(&mut self, bus: &Bus, t_ns: u64) -> Result<(), BusError> {
         while self.pipeline.wants_imu(t_ns) {
-            let received = bus.imu.receive().map_err(|source| BusError::Receive {
-                service: bus_schema::qos::IMU_SERVICE,
-                source,
-            })?;
-            let Some(sample) = received else {
-                return Ok(());
-            };
-            let (origin, s) = (sample.origin(), *sample.payload());
-            drop(sample);
-            if !self
-                .imu_origin
-                .check_on(&bus.imu_service, origin)
-                .is_accepted()
-            {
-                self.pipeline.reject_foreign("IMU", s.seq);
-                continue;
+            match next_accepted(&bus.imu, &bus.imu_service, &mut self.imu_origin)? {
+                Taken::Empty => return Ok(()),
+                Taken::Foreign(s) => self.pipeline.reject_foreign("IMU", s.seq),
+                // A rejection is counted and logged by the pipeline.
+                Taken::Sample(s, origin) => {
+                    let _ = self.pipeline.imu(&s, origin, monotonic_ns());
+                }
             }
-            // A rejection is counted and logged by the pipeline.
-            let _ = self.pipeline.imu(&s, origin.value(), monotonic_ns());
         }
         Ok(())
     }
@@ -521,4 +503,36 @@ impl Sink for FileSink<'_> {
     fn save_calibration(&mut self, c: &Calibration) -> Result<String, CalibrationError> {
         self.0.save_calibration(c)
     }
+}
+
+/// One sample taken by [`next_accepted`].
+enum Taken<T> {
+    /// Nothing pending.
+    Empty,
+    /// A sample of another publisher than the locked one (for the pipeline to count).
+    Foreign(T),
+    /// A sample of the locked publisher, with its publisher id's value.
+    Sample(T, u128),
+}
+
+/// The next sample of `subscriber`, its publisher checked against `lock`.
+fn next_accepted<T: Topic>(
+    subscriber: &Subscriber<ipc::Service, T, ()>,
+    service: &PubSubService<ipc::Service, T>,
+    lock: &mut OriginLock,
+) -> Result<Taken<T>, BusError> {
+    let received = subscriber.receive().map_err(|source| BusError::Receive {
+        service: T::QOS.service,
+        source,
+    })?;
+    let Some(sample) = received else {
+        return Ok(Taken::Empty);
+    };
+    let (origin, s) = (sample.origin(), *sample.payload());
+    drop(sample);
+    Ok(if lock.check_on(service, origin).is_accepted() {
+        Taken::Sample(s, origin.value())
+    } else {
+        Taken::Foreign(s)
+    })
 }
