@@ -1,40 +1,23 @@
 //! The IMU vertical allocates nothing per working step, velocity update or heading aid: a
 //! counting global allocator over the steady state of a `fog` run of the paper's motion.
 
+mod counting;
+
 use esg_model::frames::Vec3;
 use sensors_sim::scenario::Scenario;
 use sensors_sim::simulator::{SimStep, Simulator};
 use ssgc_service::core::inputs::{AidingInput, EsgInput, GroundVelocity, HeadingAid, ImuInput};
 use ssgc_service::core::vertical::config::{ImuGrade, VerticalConfig};
 use ssgc_service::core::vertical::ImuVertical;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicU64, Ordering};
-
-struct Counting;
-static ALLOCS: AtomicU64 = AtomicU64::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: counting::Counting = counting::Counting;
 
 #[test]
 fn the_vertical_allocates_nothing_per_step() {
-    let before = ALLOCS.load(Ordering::Relaxed);
+    let before = counting::allocations();
     let b = std::hint::black_box(Box::new(1u64));
-    assert!(ALLOCS.load(Ordering::Relaxed) > before && *b == 1);
+    assert!(counting::allocations() > before && *b == 1);
 
     let path = format!(
         "{}/../sensors-sim/tests/data/short.toml",
@@ -51,7 +34,7 @@ fn the_vertical_allocates_nothing_per_step() {
     let warm = steps.len() / 2;
     let (mut allocs, mut n_updates, mut heading) = (0u64, 0u64, 0.0);
     for (i, s) in steps.iter().enumerate() {
-        let before = ALLOCS.load(Ordering::Relaxed);
+        let before = counting::allocations();
         if let Some(imu) = &s.imu {
             v.on_imu(&ImuInput {
                 t_ns: imu.t_ns,
@@ -90,7 +73,7 @@ fn the_vertical_allocates_nothing_per_step() {
         // The reference heading stands in for the triad's.
         v.on_heading(heading, 1e-3);
         if i >= warm {
-            allocs += ALLOCS.load(Ordering::Relaxed) - before;
+            allocs += counting::allocations() - before;
         }
         assert!(sol.sigma_roll.is_finite());
     }
