@@ -37,14 +37,33 @@ CASE_TITLE = {
     "underway": "under way, 10 kn, turns (correction from 100′)",
 }
 
-# docs/vertical.md §7 at 60°: tilt per axis (arcsec); the heading error from the vertical
-# through (V8)-(V9), split into its constant-per-run part (accelerometer bias, misalignment,
-# instability) and its fast part (arcmin). The given vertical is white 30″: 0.86′ per sample.
+# docs/vertical.md §7 at 60°: tilt per axis (arcsec) and the heading error from the vertical
+# through (V8)-(V9) (arcmin), each split into its constant-per-run part (accelerometer bias,
+# misalignment, instability) and its fast part. The fast part without §7's aiding-noise term
+# (29″ / 1.4″): the simulator's velocity over ground is exact. Given: white 30″, 0.86′.
 BUDGET = {
-    "given": {"tilt": 30.0, "tilt_const": 0.0, "slow": 0.0, "fast": 0.86},
-    "fog": {"tilt": 23.3, "tilt_const": 23.1, "slow": 0.67, "fast": 0.08},
-    "mems": {"tilt": 465.0, "tilt_const": 461.0, "slow": 13.3, "fast": 1.70},
+    "given": {"tilt_const": 0.0, "tilt_fast": 30.0, "slow": 0.0, "fast": 0.86},
+    "fog": {"tilt_const": 23.1, "tilt_fast": math.sqrt(2.9 ** 2 - 1.4 ** 2), "slow": 0.67,
+            "fast": math.sqrt(0.08 ** 2 - 0.04 ** 2)},
+    "mems": {"tilt_const": 461.0, "tilt_fast": math.sqrt(59.0 ** 2 - 29.0 ** 2), "slow": 13.3,
+             "fast": math.sqrt(1.70 ** 2 - 0.85 ** 2)},
 }
+for _b in BUDGET.values():
+    _b["tilt"] = math.hypot(_b["tilt_const"], _b["tilt_fast"])
+# The paper scenario's pickoff noise (″) and reference heading noise (′), tan 59.93°.
+PICKOFF_ARCSEC, REF_HEADING_ARCMIN, TAN_LAT = 15.0, 10.0, math.tan(math.radians(59.93))
+
+
+def nis_budget(case, b):
+    """Mean NIS per dof when the vertical channel's R takes the vertical's whole σ as white
+    (docs/vertical.md §6, §9) while only its fast part is white: (p² + f²) / (p² + σ²); in
+    calibration averaged with the reference heading's channel, whose predicted variance carries
+    tan φ σ through the heading σ."""
+    vert = (PICKOFF_ARCSEC ** 2 + b["tilt_fast"] ** 2) / (PICKOFF_ARCSEC ** 2 + b["tilt"] ** 2)
+    if case != "calibration":
+        return vert
+    h = TAN_LAT * b["tilt"] / 60
+    return (vert + REF_HEADING_ARCMIN ** 2 / (REF_HEADING_ARCMIN ** 2 + h ** 2)) / 2
 GIVEN_WHITE_ARCMIN = 0.86
 CONTAINMENT_REQUIRED = 0.99
 TOLERANCE = 0.25
@@ -284,11 +303,13 @@ def contain_cell(runs, key):
     return Cell(text, v)
 
 
-def nis_cell(values):
+def nis_cell(values, budget):
+    """Median and the seed farthest from the budget; ✓ when every seed is within ±25 %."""
     med = statistics.median(values)
-    worst = max(values, key=lambda v: abs(v - 1))
-    ok = all(abs(v - 1) <= TOLERANCE for v in values)
-    return Cell(f"**{med:.3f}** (worst {worst:.3f}) · 1", "✓" if ok else "✗")
+    worst = max(values, key=lambda v: abs(v / budget - 1))
+    ok = all(abs(v / budget - 1) <= TOLERANCE for v in values)
+    return Cell(f"**{med:.3f}** (worst {worst:.3f}) · {budget:.3f}",
+                "✓" if ok else f"✗ ({med / budget - 1:+.0%})")
 
 
 def case_rows(case, runs_by_grade):
@@ -311,10 +332,9 @@ def case_rows(case, runs_by_grade):
             continue
         b, k = BUDGET[grade], len(runs)
         for axis in ("roll", "pitch"):
-            fast = math.sqrt(max(b["tilt"] ** 2 - b["tilt_const"] ** 2, 0.0))
             add(f"{axis} RMS, last 40 % (″)", grade,
                 rms_cell([r[f"{axis}_rms_arcsec"] for r in runs], 1, b["tilt"],
-                         band_of(fast, b["tilt_const"], k) if b["tilt_const"] else None))
+                         band_of(b["tilt_fast"], b["tilt_const"], k) if b["tilt_const"] else None))
         req = case == "correction" and grade == "fog"
         # Per sample: the given run's figure with its white-vertical term replaced by the grade's
         # (docs/vertical.md §7); 10-min mean: the given run's with the grade's constant part.
@@ -338,6 +358,11 @@ def case_rows(case, runs_by_grade):
                 rms_cell(ps, 3, 1.00 if case != "underway" else None))
             add("heading 10-min-mean RMS, last 40 % (′)", grade, rms_cell(m10, 3))
         if grade != "given":
+            sd = [math.sqrt(max(r["heading_rms_arcmin"] ** 2 - r["heading_offset_arcmin"] ** 2, 0))
+                  for r in runs]
+            base = math.sqrt(max(g_ps ** 2 - GIVEN_WHITE_ARCMIN ** 2, 0.0)) if given else 0.0
+            add("heading SD about the run's mean, last 40 % (′)", grade,
+                rms_cell(sd, 3, math.hypot(base, b["fast"]) if given else None))
             add("heading mean error, last 40 %, against (V8) of the seed's tilt (′)", grade,
                 v8_cell(runs, given))
         if case == "calibration":
@@ -348,7 +373,8 @@ def case_rows(case, runs_by_grade):
             time_cell([r["first_within_1_h"] for r in runs]))
         for axis in ("roll", "pitch", "heading"):
             add(f"{axis} inside ±3σ after 2 h", grade, contain_cell(runs, f"{axis}_inside"))
-        add("mean NIS per dof after 1 h", grade, nis_cell([r["nis_per_dof"] for r in runs]))
+        add("mean NIS per dof after 1 h", grade,
+            nis_cell([r["nis_per_dof"] for r in runs], nis_budget(case, b)))
         if case == "underway":
             add("share HEADING_DEGRADED", grade,
                 Cell(f"{statistics.median(r['degraded_share'] for r in runs):.4f}"))
