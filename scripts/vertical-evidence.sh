@@ -6,7 +6,7 @@
 # scripts/vertical-evidence.py writes OUT/table.md (the table beside the budget of §7),
 # OUT/per-seed.md and OUT/metrics.json.
 #
-#   scripts/vertical-evidence.sh OUT                   # the cut of §12 (≈ 40 min on the shared VM)
+#   scripts/vertical-evidence.sh OUT                   # the cut of §12 (≈ 65 min on the shared VM at load 9–13)
 #   CORRECTION_H=90 CALIBRATION_H=50 UNDERWAY_H=90 scripts/vertical-evidence.sh OUT   # full length
 #   SEEDS="1 2" GRADES="given fog" CASES=correction scripts/vertical-evidence.sh OUT
 #
