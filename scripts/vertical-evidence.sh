@@ -10,8 +10,8 @@
 #   CORRECTION_H=90 CALIBRATION_H=50 UNDERWAY_H=90 scripts/vertical-evidence.sh OUT   # full length
 #   SEEDS="1 2" GRADES="given fog" CASES=correction scripts/vertical-evidence.sh OUT
 #
-# Idempotent: a run whose scenario and `ssgc` binary are those of its stamp is not run again
-# (a rebuilt binary runs everything again); the table is always rewritten from the runs present.
+# Idempotent: a run whose scenario and `ssgc`/`ssgc-lab` binaries are those of its stamp is not run
+# again (a rebuilt binary runs everything again); the table is always rewritten from the runs present.
 # The CSVs are kept gzipped (OUT/<case>/<grade>/seed<N>/{truth,estimate}.csv.gz).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -30,7 +30,8 @@ SSGC=${SSGC:-target/release/ssgc}
 mkdir -p "$OUT/scenarios"
 OUT=$(realpath "$OUT")
 SSGC=$(realpath "$SSGC")
-BINARY=$(sha256sum "$SSGC" | cut -c1-16)
+# `ssgc experiment` runs the sibling `ssgc-lab` (simulator and service linked in): both are stamped.
+BINARY=$(cat "$SSGC" "$(dirname "$SSGC")/ssgc-lab" | sha256sum | cut -c1-16)
 
 source_of() { # case → scenario file, hours
   case "$1" in
