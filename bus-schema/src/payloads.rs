@@ -234,7 +234,7 @@ pub struct AttitudeSolution {
     /// [`Mode`] code.
     pub mode: u32,
     /// `VALID`, `ESG_STALE`, `AIDING_STALE`, `DEADLINE_MISSED`, `HEADING_UNAVAILABLE`,
-    /// `HEADING_DEGRADED`, `HEADING_RATE_VALID`, `SIMULATED`, `IMU_STALE`.
+    /// `HEADING_DEGRADED`, `HEADING_RATE_VALID`, `SIMULATED`, `IMU_STALE`, `HEADING_FROM_IMU`.
     pub flags: u32,
     /// `seq` of the ESG sample this solution was computed from.
     pub source_seq: u64,
@@ -272,6 +272,10 @@ impl AttitudeSolution {
     /// outage (no sample within its deadline) or the sample of this `t_ns` is missing. The
     /// step used the last vertical.
     pub const IMU_STALE: u32 = 1 << 8;
+    /// With `VALID`: the triad carries no azimuth here (the spin axis near the local vertical)
+    /// and the heading is the IMU's gyros' strapdown heading, calibrated by the triad before,
+    /// with its growing σ (docs/vertical.md §11). A valid heading: clients use it as any other.
+    pub const HEADING_FROM_IMU: u32 = 1 << 9;
     /// Flag bits defined by this schema version.
     pub const KNOWN_FLAGS: u32 = Self::VALID
         | Self::ESG_STALE
@@ -281,7 +285,8 @@ impl AttitudeSolution {
         | Self::HEADING_DEGRADED
         | Self::HEADING_RATE_VALID
         | Self::SIMULATED
-        | Self::IMU_STALE;
+        | Self::IMU_STALE
+        | Self::HEADING_FROM_IMU;
 
     /// True if every bit of `flag` is set.
     pub fn has(&self, flag: u32) -> bool {

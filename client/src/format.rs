@@ -25,7 +25,7 @@ use serde_json::{json, Value};
 /// Arc-minutes per radian.
 pub const ARCMIN_PER_RAD: f64 = 180.0 * 60.0 / std::f64::consts::PI;
 
-const FLAG_NAMES: [(u32, &str); 9] = [
+const FLAG_NAMES: [(u32, &str); 10] = [
     (AttitudeSolution::VALID, "VALID"),
     (AttitudeSolution::ESG_STALE, "ESG_STALE"),
     (AttitudeSolution::AIDING_STALE, "AIDING_STALE"),
@@ -35,6 +35,7 @@ const FLAG_NAMES: [(u32, &str); 9] = [
     (AttitudeSolution::HEADING_RATE_VALID, "HEADING_RATE_VALID"),
     (AttitudeSolution::SIMULATED, "SIMULATED"),
     (AttitudeSolution::IMU_STALE, "IMU_STALE"),
+    (AttitudeSolution::HEADING_FROM_IMU, "HEADING_FROM_IMU"),
 ];
 
 /// Names of the set flag bits; unknown bits as one hex entry.

@@ -243,6 +243,8 @@ pub struct Joined {
     /// The heading of the row was degraded (HEADING_DEGRADED; false where the file has no
     /// such column).
     pub degraded: Vec<bool>,
+    /// The triad was degraded and the IMU carried the heading (`degraded` = 2: VALID).
+    pub carried: Vec<bool>,
     /// Roll and pitch errors against truth, arcsec, with their σ; empty for an estimate file
     /// without the vertical's columns (written before them: they end at `degraded`).
     pub vertical: Vec<ErrorSeries>,
@@ -317,9 +319,9 @@ impl Joined {
             });
         }
         let nis = pick(estimate, "nis", true).unwrap_or_else(|_| vec![f64::NAN; pairs.len()]);
-        let degraded = pick(estimate, "degraded", true)
-            .map(|d| d.iter().map(|&x| x != 0.0).collect())
-            .unwrap_or_else(|_| vec![false; pairs.len()]);
+        let flag = pick(estimate, "degraded", true).unwrap_or_else(|_| vec![0.0; pairs.len()]);
+        let degraded = flag.iter().map(|&x| x != 0.0 && x != 2.0).collect();
+        let carried = flag.iter().map(|&x| x == 2.0).collect();
         let mut vertical = Vec::new();
         if quantities && estimate.column("roll_rad").is_ok() {
             for (name, column) in [("roll", "roll_rad"), ("pitch", "pitch_rad")] {
@@ -341,6 +343,7 @@ impl Joined {
         Ok(Joined {
             nis,
             degraded,
+            carried,
             vertical,
             t_s: pick(truth, "t_s", false)?,
             mode: pick(estimate, "mode", true)?,
@@ -396,6 +399,13 @@ impl Joined {
                 )
             })
             .flatten();
+        let carried: Vec<usize> = rows.iter().copied().filter(|&i| self.carried[i]).collect();
+        let heading_carried = CarriedSummary::compute(
+            rows.len(),
+            &carried,
+            &self.heading_error_arcmin,
+            &self.heading_sigma_arcmin,
+        );
         let estimates = self
             .estimates
             .iter()
@@ -428,9 +438,74 @@ impl Joined {
             heading,
             heading_degraded_share: degraded_share,
             heading_valid_only,
+            heading_carried,
             estimates,
             vertical,
         }
+    }
+}
+
+/// The rows where the IMU carried the heading (docs/vertical.md §11), of the heading segment.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CarriedSummary {
+    /// Share of the heading segment's rows.
+    pub share: f64,
+    pub rows: usize,
+    /// Runs of consecutive carried rows (the windows).
+    pub windows: usize,
+    /// Share of the carried rows with |error| ≤ 3σ.
+    pub inside_3sigma: f64,
+    /// max |error| / σ over the carried rows.
+    pub max_error_over_sigma: f64,
+    pub max_abs_error_arcmin: f64,
+    pub rms_error_arcmin: f64,
+    /// σ at the first and the last row of each window, arcmin.
+    pub sigma_first_arcmin: Vec<f64>,
+    pub sigma_last_arcmin: Vec<f64>,
+}
+
+impl CarriedSummary {
+    /// Over `carried` (indices into `error`, `sigma`, in order) of `segment_rows` rows; `None`
+    /// when there is none.
+    pub fn compute(
+        segment_rows: usize,
+        carried: &[usize],
+        error: &[f64],
+        sigma: &[f64],
+    ) -> Option<Self> {
+        if carried.is_empty() {
+            return None;
+        }
+        let (mut inside, mut max_ratio, mut max_err, mut sum2) = (0usize, 0f64, 0f64, 0f64);
+        let (mut first, mut last) = (Vec::new(), Vec::new());
+        for (k, &i) in carried.iter().enumerate() {
+            let (e, s) = (error[i].abs(), sigma[i]);
+            if e <= 3.0 * s {
+                inside += 1;
+            }
+            max_ratio = max_ratio.max(e / s);
+            max_err = max_err.max(e);
+            sum2 += e * e;
+            if k == 0 || carried[k - 1] + 1 != i {
+                first.push(s);
+                if k > 0 {
+                    last.push(sigma[carried[k - 1]]);
+                }
+            }
+        }
+        last.push(sigma[*carried.last()?]);
+        let n = carried.len();
+        Some(Self {
+            share: n as f64 / segment_rows.max(1) as f64,
+            rows: n,
+            windows: first.len(),
+            inside_3sigma: inside as f64 / n as f64,
+            max_error_over_sigma: max_ratio,
+            max_abs_error_arcmin: max_err,
+            rms_error_arcmin: (sum2 / n as f64).sqrt(),
+            sigma_first_arcmin: first,
+            sigma_last_arcmin: last,
+        })
     }
 }
 
@@ -447,6 +522,9 @@ pub struct Summary {
     /// `heading` over the rows that were not degraded; absent when none was.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub heading_valid_only: Option<HeadingSummary>,
+    /// The rows where the IMU carried the heading; absent when none was.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub heading_carried: Option<CarriedSummary>,
     pub estimates: BTreeMap<String, QuantitySummary>,
     /// Roll and pitch (arcsec) against truth; absent for an estimate file without them.
     #[serde(skip_serializing_if = "BTreeMap::is_empty")]

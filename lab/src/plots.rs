@@ -741,6 +741,13 @@ pub fn draw_figures(joined: &Joined, dir: &Path) -> Result<Vec<PathBuf>, PlotErr
                 100.0 * degraded_share
             );
         }
+        let carried = rows.iter().filter(|&&i| joined.carried[i]).count();
+        if carried > 0 {
+            title += &format!(
+                " ({:.1} % carried by the IMU)",
+                100.0 * carried as f64 / rows.len().max(1) as f64
+            );
+        }
         draw("fig3d.png", &title, &x_label, vec![heading])?;
         if x.last().is_some_and(|&end| end > 40.0) {
             let from = x.partition_point(|&t| t < 40.0);

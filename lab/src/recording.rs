@@ -326,7 +326,7 @@ pub fn identity_of(recording: &Recording) -> Result<RunIdentity, RecordingRunErr
 }
 
 /// Columns of `attitude.csv` (`ssgc analyze --recording`): the recorded attitude, t_s from
-/// the first ESG sample, `degraded` = 1 with `HEADING_DEGRADED`.
+/// the first ESG sample, `degraded` = 1 with `HEADING_DEGRADED`, 2 with `HEADING_FROM_IMU`.
 pub const ATTITUDE_COLUMNS: [&str; 10] = [
     "t_s",
     "t_ns",
@@ -353,7 +353,11 @@ pub fn write_attitude_csv(
     writeln!(w, "{}", ATTITUDE_COLUMNS.join(",")).map_err(output(path))?;
     for_each_entry(recording, &[Kind::Attitude], |sample| {
         if let (Recorded::Attitude(a), None) = (sample, &failed) {
-            let degraded = u8::from(a.has(AttitudeSolution::HEADING_DEGRADED));
+            let degraded = if a.has(AttitudeSolution::HEADING_FROM_IMU) {
+                2
+            } else {
+                u8::from(a.has(AttitudeSolution::HEADING_DEGRADED))
+            };
             let line = writeln!(
                 w,
                 "{:?},{},{},{:?},{:?},{:?},{:?},{:?},{},{degraded}",

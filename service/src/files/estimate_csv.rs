@@ -10,7 +10,9 @@
 //!   when the service starts before the simulator; `t_ns`: the sample's absolute UTC ns, for
 //!   exact joins with `truth.csv`.
 //! - `mode`: the mode code (0 init, 1 calibration, 2 correction), so every column is numeric.
-//! - `nis`: of the last update; `degraded`: 1 when the row's heading was HEADING_DEGRADED.
+//! - `nis`: of the last update; `degraded`: 1 when the row's heading was HEADING_DEGRADED, 2
+//!   when the triad was degraded and the IMU carried the heading (VALID, `HEADING_FROM_IMU`,
+//!   docs/vertical.md §11), else 0.
 //! - `roll_rad` … `sigma_pitch_rad`: the vertical the step used (docs/vertical.md); last, so
 //!   that a reader of the older 48-column files finds every other column where it was.
 //! - Numbers in shortest round-trip form (the file is exact), exponent notation outside
@@ -96,6 +98,8 @@ pub struct EstimateRow<'a> {
     pub heading_sigma: f64,
     /// The heading was degraded (HEADING_DEGRADED, not VALID).
     pub degraded: bool,
+    /// The triad was degraded and the IMU carried the heading (VALID, `HEADING_FROM_IMU`).
+    pub carried: bool,
     /// The vertical of the step.
     pub vertical: VerticalSolution,
     /// The estimate.
@@ -148,7 +152,12 @@ impl EstimateCsv {
             self.put(field.float(z))?;
         }
         self.put(field.float(s.nis))?;
-        self.put(field.integer(u64::from(row.degraded)))?;
+        let degraded = if row.carried {
+            2
+        } else {
+            u64::from(row.degraded)
+        };
+        self.put(field.integer(degraded))?;
         let v = &row.vertical;
         for x in [v.roll, v.pitch, v.sigma_roll, v.sigma_pitch] {
             self.put(field.float(x))?;
@@ -270,6 +279,7 @@ mod tests {
             heading: 0.523_598_775_598_298_8,
             heading_sigma: 2.9e-6,
             degraded: false,
+            carried: false,
             vertical: VerticalSolution {
                 roll: -0.087_266_462_599_716_48,
                 pitch: 0.017_453_292_519_943_295,

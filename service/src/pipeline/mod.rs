@@ -200,6 +200,8 @@ pub struct Pipeline<W: Stopwatch = NoStopwatch> {
     esg_time: TimeBase,
     /// The last step's heading was degraded (to log the transitions only).
     degraded: bool,
+    /// The last step's heading was carried by the IMU (to log the transitions only).
+    carried: bool,
     aiding_seq: SequenceTracker,
     /// The last aiding message rejected as older than its predecessor: taken after all when
     /// the ESG stream then steps back in time (a stepped clock: the aiding steps first).
@@ -278,6 +280,7 @@ impl<W: Stopwatch> Pipeline<W> {
             aiding_in_core: false,
             over_budget: false,
             degraded: false,
+            carried: false,
             aiding_seq: SequenceTracker::new(),
             aiding_behind: None,
             esg_origin: None,
@@ -516,8 +519,11 @@ impl<W: Stopwatch> Pipeline<W> {
         let vertical = self.vertical.solution(&esg_input(s), paired);
         if matches!(self.vertical, Vertical::Imu(_)) {
             self.follow_vertical_sigma(&vertical);
+            self.est
+                .set_external_heading(self.vertical.carried_heading_angle());
         }
-        let (result, sigma, applied) = self.timed_step(s, &vertical, across_jump && !restart);
+        let (mut result, mut sigma, applied) =
+            self.timed_step(s, &vertical, across_jump && !restart);
         if let Ok(out) = &result {
             if !out.degraded && self.vertical.wants_heading() {
                 let sigma = if sigma.is_finite() {
@@ -525,9 +531,11 @@ impl<W: Stopwatch> Pipeline<W> {
                 } else {
                     self.est.heading_sigma().unwrap_or(f64::NAN)
                 };
-                self.vertical.on_heading(out.heading, sigma);
+                let sigma_state = self.est.heading_state_variance().map_or(sigma, f64::sqrt);
+                self.vertical.on_heading(out.heading, sigma, sigma_state);
             }
         }
+        let carried = self.carry_heading(&mut result, &mut sigma, t_s);
         self.modes.observe(self.est.mode(), t_s);
         if let Ok(StepOutput {
             mode_change:
@@ -547,7 +555,7 @@ impl<W: Stopwatch> Pipeline<W> {
                 self.log_step(out, sigma, t_s);
             }
         }
-        let solution = self.solution(s, &result, sigma, &vertical, imu_missing);
+        let solution = self.solution(s, &result, sigma, &vertical, imu_missing, carried);
         let solution = self.heading_rate.apply(solution);
         sink.attitude(&solution)?;
         if applied {
@@ -560,6 +568,7 @@ impl<W: Stopwatch> Pipeline<W> {
                 heading: out.map_or(f64::NAN, |o| o.heading),
                 heading_sigma: out.map_or(f64::NAN, |_| sigma),
                 degraded: out.is_some_and(|o| o.degraded),
+                carried,
                 vertical,
                 snapshot: &snapshot,
             })?;
@@ -781,6 +790,35 @@ impl<W: Stopwatch> Pipeline<W> {
         (result, sigma, applied)
     }
 
+    /// Where the triad carries no azimuth (a degraded step) and the IMU carries one, the
+    /// step's heading and σ become the IMU's (docs/vertical.md §11): VALID, with
+    /// `HEADING_FROM_IMU`. Whether it did; the transitions are logged.
+    fn carry_heading(
+        &mut self,
+        result: &mut Result<StepOutput<SigmaDeferred>, StepError>,
+        sigma: &mut f64,
+        t_s: f64,
+    ) -> bool {
+        let carried = match result {
+            Ok(out) if out.degraded => match self.vertical.carried_heading() {
+                Some((heading, carried_sigma)) => {
+                    out.heading = heading;
+                    out.degraded = false;
+                    *sigma = carried_sigma;
+                    self.sigma_pending = false;
+                    true
+                }
+                None => false,
+            },
+            _ => false,
+        };
+        if carried != self.carried {
+            self.carried = carried;
+            log_carried(carried, *sigma, t_s);
+        }
+        carried
+    }
+
     /// The log lines of a step: a reset, a recovery, a change of the degraded state.
     #[cold]
     fn log_step(&mut self, out: &StepOutput<SigmaDeferred>, sigma: f64, t_s: f64) {
@@ -841,8 +879,12 @@ impl<W: Stopwatch> Pipeline<W> {
         sigma: f64,
         vertical: &VerticalSolution,
         imu_missing: bool,
+        carried: bool,
     ) -> AttitudeSolution {
         let mut flags = self.stale_flags();
+        if carried {
+            flags |= AttitudeSolution::HEADING_FROM_IMU;
+        }
         if self.over_budget {
             flags |= AttitudeSolution::DEADLINE_MISSED;
         }
@@ -1076,6 +1118,19 @@ impl<W: Stopwatch> Pipeline<W> {
             flags |= AttitudeSolution::IMU_STALE;
         }
         flags
+    }
+}
+
+/// The log line of a change between the triad's heading and the IMU's.
+#[cold]
+fn log_carried(carried: bool, sigma: f64, t_s: f64) {
+    if carried {
+        tracing::info!(
+            "heading carried by the IMU from t = {t_s:.2} s: the triad has no azimuth (σ {:.2}′)",
+            sigma.to_degrees() * 60.0
+        );
+    } else {
+        tracing::info!("heading from the triad again at t = {t_s:.2} s");
     }
 }
 

@@ -113,14 +113,36 @@ impl Vertical {
         }
     }
 
-    /// The triad's heading and σ after a step that solved one (not degraded).
+    /// The triad's heading and σ after a step that solved one (not degraded); `sigma_state`:
+    /// the part of σ from the ESG filter's state (the carried heading's bound, docs/vertical.md
+    /// §11).
     #[inline]
-    pub fn on_heading(&mut self, heading: f64, sigma: f64) {
+    pub fn on_heading(&mut self, heading: f64, sigma: f64, sigma_state: f64) {
         match self {
             Vertical::Given { .. } => {
-                let _ = (heading, sigma);
+                let _ = (heading, sigma, sigma_state);
             }
-            Vertical::Imu(v) => v.on_heading(heading, sigma),
+            Vertical::Imu(v) => v.on_heading_split(heading, sigma, sigma_state),
+        }
+    }
+
+    /// The heading the IMU's gyros carry and its σ, rad, where the triad carries none
+    /// (docs/vertical.md §11); `None` with the given vertical, before leveling, before the
+    /// IMU's azimuth was aided, or beyond `CARRIED_SIGMA_LIMIT`.
+    #[inline]
+    pub fn carried_heading(&mut self) -> Option<(f64, f64)> {
+        match self {
+            Vertical::Given { .. } => None,
+            Vertical::Imu(v) => v.carried_heading(),
+        }
+    }
+
+    /// [`Vertical::carried_heading`] without its σ (cheap: for every step's drift mapping).
+    #[inline]
+    pub fn carried_heading_angle(&self) -> Option<f64> {
+        match self {
+            Vertical::Given { .. } => None,
+            Vertical::Imu(v) => v.carried_heading_angle(),
         }
     }
 }

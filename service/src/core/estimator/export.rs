@@ -227,6 +227,7 @@ impl<M: DriftModel> Estimator<M> {
                 mean_heading: state.mean_heading,
                 heading_noise: Default::default(),
                 geometry: None,
+                external_heading: None,
             },
             book: UpdateBook {
                 consecutive_gated: state.consecutive_gated,

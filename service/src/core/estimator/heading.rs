@@ -108,7 +108,9 @@ impl<M: DriftModel> Estimator<M> {
                 }
             }
             _ if mappable => own,
-            _ => held,
+            // Where the triad cannot map the drift, a heading from outside it (the IMU's,
+            // docs/vertical.md §11) when one is given, else the mean of the last good minute.
+            _ => self.track.external_heading.unwrap_or(held),
         };
         Ok(HeadingSolution {
             own_turn,
@@ -135,6 +137,17 @@ impl<M: DriftModel> Estimator<M> {
         v += noise.pickoff_var;
         v += noise.roll_pitch_var;
         Some(v.max(0.0).sqrt())
+    }
+
+    /// The part of [`Estimator::heading_sigma`]'s variance that comes from the state,
+    /// ∂K/∂x P ∂K/∂xᵀ, rad² (the rest is the per-sample noise); `None` before the first
+    /// heading or where the triad has no azimuth.
+    pub fn heading_state_variance(&self) -> Option<f64> {
+        let grad = &self.track.geometry.as_ref()?.heading_gradient;
+        if self.track.heading_noise.no_azimuth {
+            return None;
+        }
+        Some(self.filter.cov.output_variance(grad).max(0.0))
     }
 
     pub(super) fn with_sigma(&self, out: StepOutput<SigmaDeferred>) -> StepOutput {

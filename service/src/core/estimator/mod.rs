@@ -107,6 +107,9 @@ struct HeadingTrack {
     mean_heading: Option<f64>,
     heading_noise: HeadingNoise,
     geometry: Option<StepGeometry>,
+    /// A heading from outside the triad for the next step's drift mapping where the triad is
+    /// ill-conditioned (see [`Estimator::set_external_heading`]), rad.
+    external_heading: Option<f64>,
 }
 
 /// The bookkeeping of the updates: gating, lockout recovery, the Schmidt phase, counters.
@@ -217,6 +220,7 @@ impl<M: DriftModel> Estimator<M> {
                 mean_heading: None,
                 heading_noise: HeadingNoise::default(),
                 geometry: None,
+                external_heading: None,
             },
             book: UpdateBook {
                 consecutive_gated: 0,
@@ -351,6 +355,15 @@ impl<M: DriftModel> Estimator<M> {
             gated: self.book.counters.gated,
             updates: self.book.counters.updates,
         }
+    }
+
+    /// A heading from outside the triad (rad, e.g. the IMU's gyros, docs/vertical.md §11),
+    /// used to map the drift (9) at the next steps where the triad is too ill-conditioned to
+    /// map it with its own (in place of the mean of the last well-conditioned minute); it is
+    /// an input, not a measurement: F drops the heading gradient there as before. `None`
+    /// (the default) keeps the mean.
+    pub fn set_external_heading(&mut self, heading: Option<f64>) {
+        self.track.external_heading = heading.filter(|k| k.is_finite());
     }
 
     /// Requests a mode (commanded); applied at the next working step that makes no filter

@@ -110,6 +110,11 @@ pub struct VerticalFilter {
     azimuth_aided: bool,
     pending_heading: Option<f64>,
     last_velocity: Option<GroundVelocity>,
+    /// The carried heading's bound (docs/vertical.md §11): the variance of the part of the
+    /// azimuth error inherited from the triad's state error, taken fully correlated, rad².
+    carry_var: f64,
+    /// h P hᵀ of the heading right after the last heading aid, rad².
+    az_var_post: f64,
     counters: VerticalCounters,
 }
 
@@ -155,6 +160,8 @@ impl VerticalFilter {
             azimuth_aided: false,
             pending_heading: None,
             last_velocity: None,
+            carry_var: 0.0,
+            az_var_post: 0.0,
             counters: VerticalCounters::default(),
         }
     }
@@ -421,9 +428,21 @@ impl VerticalFilter {
     /// jump beyond the linear range) sets the azimuth, later ones update it at most once per
     /// `heading_aid_interval_s` with a low gain (§4, §6).
     pub fn heading_aid(&mut self, heading_rad: f64, sigma: f64) {
+        self.heading_aid_split(heading_rad, sigma, sigma);
+    }
+
+    /// [`VerticalFilter::heading_aid`] with the part `sigma_state` (≤ `sigma`) of the triad's
+    /// σ that comes from the ESG filter's state: slow, so the azimuth inherits it fully
+    /// correlated from aid to aid (the carried heading's bound, §11); the rest is white.
+    pub fn heading_aid_split(&mut self, heading_rad: f64, sigma: f64, sigma_state: f64) {
         if !(heading_rad.is_finite() && sigma.is_finite() && sigma >= 0.0) {
             return;
         }
+        let sigma_state = if sigma_state.is_finite() {
+            sigma_state.clamp(0.0, sigma)
+        } else {
+            sigma
+        };
         if self.leveling.is_some() {
             self.pending_heading = Some(heading_rad);
             return;
@@ -435,6 +454,8 @@ impl VerticalFilter {
             self.azimuth_aided = true;
             self.last_heading_update_s = Some(self.t_s);
             self.counters.heading_resets += 1;
+            self.carry_var = sigma_state * sigma_state;
+            self.az_var_post = self.heading_var_of(&self.p);
             return;
         }
         if let Some(t) = self.last_heading_update_s {
@@ -447,9 +468,41 @@ impl VerticalFilter {
         let h = heading_jacobian(&self.c);
         let z = SVector::<f64, 1>::new(dk);
         let r = SMatrix::<f64, 1, 1>::new(sigma * sigma);
+        let var_pred = (h * self.p * h.transpose())[(0, 0)];
         if self.update(&h, &z, &r, None).is_ok() {
             self.counters.heading_updates += 1;
+            // The correlated part: e+ = (1 − k) e + k e_triad with k the heading's gain, bounded
+            // by Minkowski's inequality whatever the correlation; the growth since the last aid
+            // (the gyros) is independent of it.
+            let k = var_pred / (var_pred + sigma * sigma);
+            let grown = (self.carry_var + (var_pred - self.az_var_post).max(0.0)).sqrt();
+            self.carry_var = ((1.0 - k) * grown + k * sigma_state).powi(2);
+            self.az_var_post = self.heading_var_of(&self.p);
         }
+    }
+
+    /// h P hᵀ of the strapdown heading for a covariance `p`, rad².
+    fn heading_var_of(&self, p: &Mat18) -> f64 {
+        let h = heading_jacobian(&self.c);
+        (h * p * h.transpose())[(0, 0)]
+    }
+
+    /// The heading the IMU's gyros carry (§11): the strapdown heading, rad [0, 2π), and its
+    /// 1σ, rad: the bound of the error inherited from the triad at the aids plus the growth
+    /// of the filter's azimuth variance since the last one (gyro bias uncertainty, ARW,
+    /// instability), propagated to now. `None` before leveling and the first heading aid.
+    pub fn carried_heading(&self) -> Option<(f64, f64)> {
+        if self.leveling.is_some() || !self.azimuth_aided {
+            return None;
+        }
+        let h = heading_jacobian(&self.c);
+        let u = h * self.phi;
+        let mut var = (u * self.p * u.transpose())[(0, 0)];
+        for i in PSI..PSI + 3 {
+            var += h[(0, i)] * h[(0, i)] * self.q[i] * self.elapsed_s;
+        }
+        let growth = (var - self.az_var_post).max(0.0);
+        Some((heading(&self.c), (self.carry_var + growth).sqrt()))
     }
 
     /// Turns the attitude about the vertical by `d` (K += d) and resets the azimuth variance.
@@ -588,7 +641,13 @@ fn rz(a: f64) -> Matrix3<f64> {
 #[derive(Debug, Clone)]
 pub struct ImuVertical {
     filter: VerticalFilter,
+    /// The carried heading's σ, when last computed, was within [`CARRIED_SIGMA_LIMIT`].
+    carry_valid: bool,
 }
+
+/// The largest σ of a heading the IMU carries, rad (1°): beyond it the heading is left
+/// degraded, and the drift mapped with the triad's last good mean (docs/vertical.md §11).
+pub const CARRIED_SIGMA_LIMIT: f64 = core::f64::consts::PI / 180.0;
 
 /// 1σ of the roll and pitch from the specific force alone (while leveling), rad.
 const ACCEL_LEVEL_SIGMA: f64 = 0.05;
@@ -598,6 +657,7 @@ impl ImuVertical {
     pub fn new(cfg: VerticalConfig, lat: f64, height: f64) -> Self {
         Self {
             filter: VerticalFilter::new(cfg, lat, height),
+            carry_valid: false,
         }
     }
 
@@ -633,6 +693,34 @@ impl ImuVertical {
     #[inline]
     pub fn on_heading(&mut self, heading: f64, sigma: f64) {
         self.filter.heading_aid(heading, sigma);
+    }
+
+    /// [`ImuVertical::on_heading`] with `sigma_state`, the part of σ from the ESG filter's
+    /// state (see [`VerticalFilter::heading_aid_split`]).
+    #[inline]
+    pub fn on_heading_split(&mut self, heading: f64, sigma: f64, sigma_state: f64) {
+        let updates = self.filter.counters.heading_updates + self.filter.counters.heading_resets;
+        self.filter.heading_aid_split(heading, sigma, sigma_state);
+        if self.filter.counters.heading_updates + self.filter.counters.heading_resets != updates {
+            let _ = self.carried_heading();
+        }
+    }
+
+    /// The heading the IMU carries and its σ ([`VerticalFilter::carried_heading`]), while
+    /// the σ is within [`CARRIED_SIGMA_LIMIT`].
+    #[inline]
+    pub fn carried_heading(&mut self) -> Option<(f64, f64)> {
+        let carried = self.filter.carried_heading();
+        self.carry_valid = carried.is_some_and(|(_, s)| s <= CARRIED_SIGMA_LIMIT);
+        carried.filter(|_| self.carry_valid)
+    }
+
+    /// The strapdown heading alone, rad, while the σ last computed by
+    /// [`ImuVertical::carried_heading`] (at each heading aid and each carried step) was within
+    /// the limit: cheap, for the drift mapping at every step.
+    #[inline]
+    pub fn carried_heading_angle(&self) -> Option<f64> {
+        self.carry_valid.then(|| self.filter.heading())
     }
 
     /// Roll and pitch for the step of `esg` (its own roll and pitch are not used).
