@@ -445,13 +445,17 @@ impl Joined {
     }
 }
 
+/// Carried rows closer than this (rows: 10 min at 1 Hz) are one window (near its edges the
+/// triad flickers in and out of its degraded state).
+pub const WINDOW_GAP_ROWS: usize = 600;
+
 /// The rows where the IMU carried the heading (docs/vertical.md §11), of the heading segment.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct CarriedSummary {
     /// Share of the heading segment's rows.
     pub share: f64,
     pub rows: usize,
-    /// Runs of consecutive carried rows (the windows).
+    /// Runs of carried rows, gaps under [`WINDOW_GAP_ROWS`] rows bridged (the windows).
     pub windows: usize,
     /// Share of the carried rows with |error| ≤ 3σ.
     pub inside_3sigma: f64,
@@ -486,7 +490,8 @@ impl CarriedSummary {
             max_ratio = max_ratio.max(e / s);
             max_err = max_err.max(e);
             sum2 += e * e;
-            if k == 0 || carried[k - 1] + 1 != i {
+            // A window: carried rows with gaps of less than WINDOW_GAP_ROWS rows.
+            if k == 0 || carried[k - 1] + WINDOW_GAP_ROWS < i {
                 first.push(s);
                 if k > 0 {
                     last.push(sigma[carried[k - 1]]);

@@ -525,7 +525,8 @@ impl<W: Stopwatch> Pipeline<W> {
         let (mut result, mut sigma, applied) =
             self.timed_step(s, &vertical, across_jump && !restart);
         if let Ok(out) = &result {
-            if !out.degraded && self.vertical.wants_heading() {
+            // Only a well-conditioned triad calibrates the IMU's heading (§11).
+            if !out.degraded && self.est.heading_mappable() && self.vertical.wants_heading() {
                 let sigma = if sigma.is_finite() {
                     sigma
                 } else {
@@ -790,25 +791,36 @@ impl<W: Stopwatch> Pipeline<W> {
         (result, sigma, applied)
     }
 
-    /// Where the triad carries no azimuth (a degraded step) and the IMU carries one, the
-    /// step's heading and σ become the IMU's (docs/vertical.md §11): VALID, with
-    /// `HEADING_FROM_IMU`. Whether it did; the transitions are logged.
+    /// Where the triad carries no azimuth (a degraded step), or too little to map the drift
+    /// and less than the IMU, and the IMU carries one, the step's heading and σ become the
+    /// IMU's (docs/vertical.md §11): VALID, with `HEADING_FROM_IMU`. Whether it did; the
+    /// transitions are logged.
     fn carry_heading(
         &mut self,
         result: &mut Result<StepOutput<SigmaDeferred>, StepError>,
         sigma: &mut f64,
         t_s: f64,
     ) -> bool {
+        let ill_conditioned = !self.est.heading_mappable();
         let carried = match result {
-            Ok(out) if out.degraded => match self.vertical.carried_heading() {
-                Some((heading, carried_sigma)) => {
+            Ok(out) if ill_conditioned => match self.vertical.carried_heading() {
+                // Degraded, or not yet but already worse than the IMU.
+                Some((heading, carried_sigma))
+                    if out.degraded
+                        || carried_sigma
+                            < (if sigma.is_nan() {
+                                self.est.heading_sigma().unwrap_or(f64::NAN)
+                            } else {
+                                *sigma
+                            }) =>
+                {
                     out.heading = heading;
                     out.degraded = false;
                     *sigma = carried_sigma;
                     self.sigma_pending = false;
                     true
                 }
-                None => false,
+                _ => false,
             },
             _ => false,
         };

@@ -228,6 +228,7 @@ impl<M: DriftModel> Estimator<M> {
                 heading_noise: Default::default(),
                 geometry: None,
                 external_heading: None,
+                mappable: false,
             },
             book: UpdateBook {
                 consecutive_gated: state.consecutive_gated,

@@ -73,6 +73,7 @@ impl<M: DriftModel> Estimator<M> {
         let conditioning = 1.0 - sens.by_h2_heading;
         let degraded = solved.is_none() || conditioning < self.tuning.min_triad_conditioning;
         let mappable = !degraded && conditioning >= self.tuning.map_min_conditioning;
+        self.track.mappable = mappable;
         if degraded {
             self.book.counters.degraded_steps += 1;
         } else {

@@ -110,6 +110,8 @@ struct HeadingTrack {
     /// A heading from outside the triad for the next step's drift mapping where the triad is
     /// ill-conditioned (see [`Estimator::set_external_heading`]), rad.
     external_heading: Option<f64>,
+    /// The last step's triad was well enough conditioned to map the drift with its heading.
+    mappable: bool,
 }
 
 /// The bookkeeping of the updates: gating, lockout recovery, the Schmidt phase, counters.
@@ -221,6 +223,7 @@ impl<M: DriftModel> Estimator<M> {
                 heading_noise: HeadingNoise::default(),
                 geometry: None,
                 external_heading: None,
+                mappable: false,
             },
             book: UpdateBook {
                 consecutive_gated: 0,
@@ -364,6 +367,12 @@ impl<M: DriftModel> Estimator<M> {
     /// (the default) keeps the mean.
     pub fn set_external_heading(&mut self, heading: Option<f64>) {
         self.track.external_heading = heading.filter(|k| k.is_finite());
+    }
+
+    /// Whether the last step's triad was well conditioned (its heading maps the drift): a
+    /// heading good enough to calibrate another sensor with (docs/vertical.md §11).
+    pub fn heading_mappable(&self) -> bool {
+        self.track.mappable
     }
 
     /// Requests a mode (commanded); applied at the next working step that makes no filter
