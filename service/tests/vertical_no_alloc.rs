@@ -88,7 +88,9 @@ fn the_vertical_allocates_nothing_per_step() {
         };
         let sol = std::hint::black_box(v.solution(&esg));
         // The reference heading stands in for the triad's.
-        v.on_heading(heading, 1e-3);
+        v.on_heading_split(heading, 1e-3, 5e-4);
+        // The carried heading (docs/vertical.md §11), as a degraded step asks for it.
+        std::hint::black_box((v.carried_heading(), v.carried_heading_angle()));
         if i >= warm {
             allocs += ALLOCS.load(Ordering::Relaxed) - before;
         }

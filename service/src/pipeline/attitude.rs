@@ -5,6 +5,7 @@
 //! | case | heading | flags |
 //! |---|---|---|
 //! | solved | the step's | `VALID` (+ `AIDING_STALE`, `DEADLINE_MISSED`) |
+//! | solved, carried by the IMU | the IMU's (docs/vertical.md §11) | `VALID`, `HEADING_FROM_IMU` |
 //! | INIT or no triad | NaN | `HEADING_UNAVAILABLE` |
 //! | sample rejected | the last one held | — (`HEADING_UNAVAILABLE` if none yet) |
 //! | ESG outage | the last one held | `ESG_STALE` (…) |

@@ -200,8 +200,10 @@ pub struct Pipeline<W: Stopwatch = NoStopwatch> {
     esg_time: TimeBase,
     /// The last step's heading was degraded (to log the transitions only).
     degraded: bool,
-    /// The last step's heading was carried by the IMU (to log the transitions only).
+    /// The heading was carried by the IMU within the last [`CARRY_LOG_GAP_S`] (to log the
+    /// transitions only), the last time at `carried_t_s`, s.
     carried: bool,
+    carried_t_s: f64,
     aiding_seq: SequenceTracker,
     /// The last aiding message rejected as older than its predecessor: taken after all when
     /// the ESG stream then steps back in time (a stepped clock: the aiding steps first).
@@ -281,6 +283,7 @@ impl<W: Stopwatch> Pipeline<W> {
             over_budget: false,
             degraded: false,
             carried: false,
+            carried_t_s: f64::NEG_INFINITY,
             aiding_seq: SequenceTracker::new(),
             aiding_behind: None,
             esg_origin: None,
@@ -824,9 +827,17 @@ impl<W: Stopwatch> Pipeline<W> {
             },
             _ => false,
         };
-        if carried != self.carried {
-            self.carried = carried;
-            log_carried(carried, *sigma, t_s);
+        // Near a window's edges the choice flickers: the log says when carrying starts after a
+        // minute without, and when a minute has passed without it.
+        if carried {
+            if !self.carried && t_s - self.carried_t_s > CARRY_LOG_GAP_S {
+                log_carried(true, *sigma, t_s);
+            }
+            self.carried = true;
+            self.carried_t_s = t_s;
+        } else if self.carried && t_s - self.carried_t_s > CARRY_LOG_GAP_S {
+            self.carried = false;
+            log_carried(false, *sigma, t_s);
         }
         carried
     }
@@ -1133,6 +1144,9 @@ impl<W: Stopwatch> Pipeline<W> {
     }
 }
 
+/// Sample time without a carried heading after which a window is logged as over, s.
+const CARRY_LOG_GAP_S: f64 = 60.0;
+
 /// The log line of a change between the triad's heading and the IMU's.
 #[cold]
 fn log_carried(carried: bool, sigma: f64, t_s: f64) {
@@ -1142,7 +1156,7 @@ fn log_carried(carried: bool, sigma: f64, t_s: f64) {
             sigma.to_degrees() * 60.0
         );
     } else {
-        tracing::info!("heading from the triad again at t = {t_s:.2} s");
+        tracing::info!("heading from the triad again (for a minute) at t = {t_s:.2} s");
     }
 }
 
