@@ -149,10 +149,14 @@ mod tests {
         assert_eq!(flags_text(0), "NONE");
         let f = AttitudeSolution::VALID | AttitudeSolution::AIDING_STALE;
         assert_eq!(flags_text(f), "VALID|AIDING_STALE");
-        assert_eq!(flag_names(1 << 9), vec!["0x200".to_owned()]);
+        assert_eq!(flag_names(1 << 10), vec!["0x400".to_owned()]);
         assert_eq!(
             flag_names(AttitudeSolution::IMU_STALE),
             vec!["IMU_STALE".to_owned()]
+        );
+        assert_eq!(
+            flag_names(AttitudeSolution::HEADING_FROM_IMU),
+            vec!["HEADING_FROM_IMU".to_owned()]
         );
     }
 
