@@ -25,7 +25,7 @@ use serde_json::{json, Value};
 /// Arc-minutes per radian.
 pub const ARCMIN_PER_RAD: f64 = 180.0 * 60.0 / std::f64::consts::PI;
 
-const FLAG_NAMES: [(u32, &str); 9] = [
+const FLAG_NAMES: [(u32, &str); 10] = [
     (AttitudeSolution::VALID, "VALID"),
     (AttitudeSolution::ESG_STALE, "ESG_STALE"),
     (AttitudeSolution::AIDING_STALE, "AIDING_STALE"),
@@ -35,6 +35,7 @@ const FLAG_NAMES: [(u32, &str); 9] = [
     (AttitudeSolution::HEADING_RATE_VALID, "HEADING_RATE_VALID"),
     (AttitudeSolution::SIMULATED, "SIMULATED"),
     (AttitudeSolution::IMU_STALE, "IMU_STALE"),
+    (AttitudeSolution::HEADING_FROM_IMU, "HEADING_FROM_IMU"),
 ];
 
 /// Names of the set flag bits; unknown bits as one hex entry.
@@ -148,10 +149,14 @@ mod tests {
         assert_eq!(flags_text(0), "NONE");
         let f = AttitudeSolution::VALID | AttitudeSolution::AIDING_STALE;
         assert_eq!(flags_text(f), "VALID|AIDING_STALE");
-        assert_eq!(flag_names(1 << 9), vec!["0x200".to_owned()]);
+        assert_eq!(flag_names(1 << 10), vec!["0x400".to_owned()]);
         assert_eq!(
             flag_names(AttitudeSolution::IMU_STALE),
             vec!["IMU_STALE".to_owned()]
+        );
+        assert_eq!(
+            flag_names(AttitudeSolution::HEADING_FROM_IMU),
+            vec!["HEADING_FROM_IMU".to_owned()]
         );
     }
 

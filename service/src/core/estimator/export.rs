@@ -227,6 +227,8 @@ impl<M: DriftModel> Estimator<M> {
                 mean_heading: state.mean_heading,
                 heading_noise: Default::default(),
                 geometry: None,
+                external_heading: None,
+                mappable: false,
             },
             book: UpdateBook {
                 consecutive_gated: state.consecutive_gated,
