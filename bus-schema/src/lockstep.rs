@@ -108,9 +108,23 @@ pub fn send_lossless<S: Service, T: Topic>(
     value: T,
     timeout: Duration,
 ) -> Result<usize, SendLosslessError> {
-    let start = Instant::now();
+    let expected = service.dynamic_config().number_of_subscribers();
+    send_lossless_expecting(publisher, service, value, timeout, expected)
+}
+
+/// [`send_lossless`] for a caller that has just read the number of subscribers (`expected`,
+/// `number_of_subscribers()`): the first attempt does not read it again (it walks an index
+/// set); a retry does.
+pub fn send_lossless_expecting<S: Service, T: Topic>(
+    publisher: &Publisher<S, T, ()>,
+    service: &PubSubService<S, T>,
+    value: T,
+    timeout: Duration,
+    mut expected: usize,
+) -> Result<usize, SendLosslessError> {
+    // The clock is read only once an attempt falls short (not per sample).
+    let mut start = None;
     loop {
-        let expected = service.dynamic_config().number_of_subscribers();
         let reached = publisher
             .send_copy(value)
             .map_err(|source| SendLosslessError::Send {
@@ -120,7 +134,7 @@ pub fn send_lossless<S: Service, T: Topic>(
         if reached >= expected {
             return Ok(reached);
         }
-        if start.elapsed() > timeout {
+        if start.get_or_insert_with(Instant::now).elapsed() > timeout {
             return Err(SendLosslessError::NotDelivered {
                 service: service.name().to_string(),
                 reached,
@@ -129,5 +143,6 @@ pub fn send_lossless<S: Service, T: Topic>(
             });
         }
         std::thread::sleep(RETRY_PAUSE);
+        expected = service.dynamic_config().number_of_subscribers();
     }
 }

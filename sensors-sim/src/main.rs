@@ -242,6 +242,9 @@ fn run(
         Speed::Factor(f) => Some(Pacer::new(period_ns, f)),
         Speed::Max => None,
     };
+    if cli.speed == Speed::Max {
+        bus.lockstep();
+    }
     let progress_every = (PROGRESS_EVERY_S * 1_000_000_000 / period_ns).max(1);
     let mut sim = Simulator::new(scenario);
     let mut jumps = cli.time_jump_at.clone();
@@ -288,7 +291,17 @@ fn run(
             );
         }
     }
+    // The consumer is told of the last samples (lockstep notifies once per batch of them).
+    let flushed = bus.flush();
     summary.wall = wall_start.elapsed();
+    if let Err(source) = flushed {
+        if !STOP.load(Ordering::Relaxed) {
+            return Err(RunError::Publish {
+                step: bus.esg.published(),
+                source,
+            });
+        }
+    }
     summary.steps = bus.esg.published();
     summary.aiding = bus
         .aiding

@@ -90,7 +90,17 @@ pub struct Channel<T: Outgoing> {
     notifier: Notifier<ipc::Service>,
     service: PubSubService<ipc::Service, T>,
     next_seq: u64,
+    /// Samples per notification ([`Channel::notify_every`]); 1 unless set.
+    notify_every: u64,
+    /// Samples sent since the last notification.
+    unnotified: u64,
 }
+
+/// Samples per notification on `ssgc/esg` and `ssgc/imu` in lockstep (`--speed max`): a
+/// notification costs as much as a third of a send, and a consumer that is awake reads the
+/// queue without it. Far below the 1 024-sample queue, so the consumer is always told of most
+/// of what waits when the producer blocks on it.
+pub const LOCKSTEP_NOTIFY_EVERY: u64 = 32;
 
 impl<T: Outgoing> Channel<T> {
     fn open(node: &Node<ipc::Service>, stop: &'static AtomicBool) -> Result<Self, OpenError> {
@@ -102,10 +112,35 @@ impl<T: Outgoing> Channel<T> {
             notifier,
             service,
             next_seq: 0,
+            notify_every: 1,
+            unnotified: 0,
         })
     }
 
-    /// Numbers, stamps, validates, sends (lossless) and notifies; returns the stamp. With no
+    /// Notifies once per `n` samples sent instead of after each (lockstep only: a consumer
+    /// waiting for the sample in between would wait for the next `n`). [`Channel::flush`]
+    /// notifies the rest.
+    pub fn notify_every(&mut self, n: u64) {
+        self.notify_every = n.max(1);
+    }
+
+    /// Notifies the samples sent since the last notification, if any.
+    pub fn flush(&mut self) -> Result<(), PublishError> {
+        if self.unnotified == 0 {
+            return Ok(());
+        }
+        self.unnotified = 0;
+        self.notifier
+            .notify()
+            .map(|_| ())
+            .map_err(|source| PublishError::Notify {
+                service: T::QOS.event,
+                source,
+            })
+    }
+
+    /// Numbers, stamps, validates, sends (lossless) and notifies (once per
+    /// [`Channel::notify_every`] samples); returns the stamp. With no
     /// subscriber registered the sample would reach nobody (no history on these topics): it is
     /// numbered but neither sent nor notified (`ssgc/truth` in `ssgc experiment`, every step).
     pub fn publish(&mut self, mut value: T) -> Result<u64, PublishError> {
@@ -116,15 +151,17 @@ impl<T: Outgoing> Channel<T> {
             seq: self.next_seq,
             source,
         })?;
-        if T::QOS.history_size == 0 && self.subscribers() == 0 {
+        let subscribers = self.subscribers();
+        if T::QOS.history_size == 0 && subscribers == 0 {
             self.next_seq += 1;
             return Ok(publish_mono_ns);
         }
-        lockstep::send_lossless(
+        lockstep::send_lossless_expecting(
             &self.publisher,
             &self.service,
             value,
             qos::LOCKSTEP_STALL_TIMEOUT,
+            subscribers,
         )
         .map_err(|e| match e {
             SendLosslessError::Send {
@@ -136,13 +173,11 @@ impl<T: Outgoing> Channel<T> {
             },
             e => PublishError::Send(e),
         })?;
-        self.notifier
-            .notify()
-            .map_err(|source| PublishError::Notify {
-                service: T::QOS.event,
-                source,
-            })?;
         self.next_seq += 1;
+        self.unnotified += 1;
+        if self.unnotified >= self.notify_every {
+            self.flush()?;
+        }
         Ok(publish_mono_ns)
     }
 
@@ -205,6 +240,23 @@ pub struct Bus {
 }
 
 impl Bus {
+    /// Lockstep (`--speed max`): `ssgc/esg` and `ssgc/imu` notify once per
+    /// [`LOCKSTEP_NOTIFY_EVERY`] samples; [`Bus::flush`] at the end of the run.
+    pub fn lockstep(&mut self) {
+        self.esg.notify_every(LOCKSTEP_NOTIFY_EVERY);
+        if let Some(imu) = self.imu.as_mut() {
+            imu.notify_every(LOCKSTEP_NOTIFY_EVERY);
+        }
+    }
+
+    /// Notifies what [`Bus::lockstep`] left unnotified.
+    pub fn flush(&mut self) -> Result<(), PublishError> {
+        if let Some(imu) = self.imu.as_mut() {
+            imu.flush()?;
+        }
+        self.esg.flush()
+    }
+
     /// Creates the node `name` and opens the topics (`ssgc/aiding` only `with_aiding`,
     /// `ssgc/imu` only `with_imu`). `stop` aborts blocked sends.
     pub fn open(
