@@ -143,6 +143,11 @@ impl Child {
         self.name
     }
 
+    /// The process id.
+    pub fn pid(&self) -> u32 {
+        self.process.id()
+    }
+
     /// Its log file, if its output goes to one.
     pub fn log(&self) -> Option<&Path> {
         self.log.as_deref()

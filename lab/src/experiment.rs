@@ -228,6 +228,13 @@ pub fn run(
             return Err(e.into());
         }
     };
+    if speed == "max" && launch::yield_to_producer(&service) {
+        tracing::debug!(
+            "{} at nice {} in lockstep",
+            launch::SERVICE,
+            launch::LOCKSTEP_CONSUMER_NICE
+        );
+    }
     let started = Instant::now();
 
     let progress = Progress::of(&scenario);

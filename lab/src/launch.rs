@@ -106,6 +106,46 @@ pub fn start_sim(args: &[OsString], log: Option<&Path>) -> Result<Child, LaunchE
     Ok(Child::spawn(SIM, &locate(SIM)?, args, log)?)
 }
 
+/// The nice value of the consumer in lockstep ([`yield_to_producer`]).
+pub const LOCKSTEP_CONSUMER_NICE: libc::c_int = 10;
+
+/// In lockstep under load, gives the producer the scheduler's share of the pair: the
+/// consumer's threads (`service`) get [`LOCKSTEP_CONSUMER_NICE`]. With autogroups (the
+/// Linux default for sessions) nice weighs a task only against the tasks of its session,
+/// here the producer and this process: on a loaded machine the scheduler otherwise
+/// starves the producer (runnable but not running most of the run) while the consumer
+/// waits on an empty queue; on idle cores it changes nothing, and the consumer still
+/// gets the CPU whenever the producer blocks on the full queue. Without autogroups nice
+/// would weigh against every other user's task: nothing is changed then. Returns whether
+/// it was applied; a failure is only logged.
+pub fn yield_to_producer(service: &Child) -> bool {
+    let autogroups = std::fs::read_to_string("/proc/sys/kernel/sched_autogroup_enabled")
+        .is_ok_and(|s| s.trim() == "1");
+    if !autogroups {
+        return false;
+    }
+    let tasks = format!("/proc/{}/task", service.pid());
+    let Ok(entries) = std::fs::read_dir(&tasks) else {
+        tracing::debug!("cannot read {tasks}: {SERVICE} keeps its priority");
+        return false;
+    };
+    let mut applied = false;
+    for tid in entries.filter_map(|e| e.ok()?.file_name().to_str()?.parse::<libc::id_t>().ok()) {
+        // SAFETY: setpriority takes plain integers; on Linux PRIO_PROCESS with a thread id
+        // sets that thread's nice value.
+        let rc = unsafe { libc::setpriority(libc::PRIO_PROCESS, tid, LOCKSTEP_CONSUMER_NICE) };
+        if rc == 0 {
+            applied = true;
+        } else {
+            tracing::debug!(
+                "setpriority({tid}, {LOCKSTEP_CONSUMER_NICE}): {}",
+                std::io::Error::last_os_error()
+            );
+        }
+    }
+    applied
+}
+
 /// Subscribers of `ssgc/esg` now (0 if it does not exist).
 pub fn esg_subscribers(node: &Node<ipc::Service>) -> usize {
     ports::open_existing::<_, EsgSample>(node)
