@@ -5,8 +5,10 @@
 //! to open. Open every service through [`crate::ports`], which applies these values.
 //!
 //! **Event services** sit next to the data services, named `<data service>/event`
-//! (`ssgc/esg/event`, …, `ssgc/control/event`). A producer notifies after each publish; the
-//! consumer's WaitSet wakes on the listener and drains the subscriber.
+//! (`ssgc/esg/event`, …, `ssgc/control/event`). A producer notifies after each publish (the
+//! simulator in lockstep once per 32 ESG or IMU samples and at the end of its run: a consumer that
+//! is awake drains the queue without it); the consumer's WaitSet wakes on the listener and
+//! drains the subscriber.
 //!
 //! **Lossless topics** (`ssgc/esg`, `ssgc/imu`, `ssgc/aiding`, `ssgc/truth`): no safe overflow,
 //! and publishers use `BackpressureStrategy::RetryUntilDelivered`: when a connected subscriber's

@@ -4,7 +4,8 @@
 //! Every sample is numbered per topic from 0, stamped with `publish_mono_ns` right before it is
 //! sent, validated (a failure is a bug of the simulator), sent with
 //! [`lockstep::send_lossless`] (no sample lost, order kept, at any speed) and followed by a
-//! notification on the topic's event service, so that a consumer's WaitSet wakes.
+//! notification on the topic's event service, so that a consumer's WaitSet wakes (in lockstep
+//! once per [`LOCKSTEP_NOTIFY_EVERY`] samples of `ssgc/esg` and `ssgc/imu`, [`Bus::lockstep`]).
 //!
 //! ```ignore
 //! let stop: &'static AtomicBool = ...;
