@@ -357,6 +357,14 @@ fn replay_over_the_bus(
             return Err(e);
         }
     };
+    // As with the simulator: the producer keeps its share in lockstep.
+    if speed == "max" && launch::yield_to_producer(&service) {
+        tracing::debug!(
+            "{} at nice {} in lockstep",
+            launch::SERVICE,
+            launch::LOCKSTEP_CONSUMER_NICE
+        );
+    }
     let started = Instant::now();
     let progress = Progress {
         epoch_ns: census.first_esg_t_ns,
