@@ -355,6 +355,7 @@ pub fn write_outputs(
             "nees_bounds": "95 % two-sided: chi2.ppf(0.025 | 0.975, total dof over the runs) / runs",
             "full_nees": "x' P+ x over the numerical rank of P (eigenvalues of the prior-scaled P above 1e-12 of the largest)",
             "informed_nees": "x' P+ x over the directions whose variance fell below 0.5 of the prior (prior-scaled eigenvectors of P)",
+            "tilt_nees": "(roll, pitch) error' P_tilt^-1 (roll, pitch) error, 2 dof, P_tilt the ESG filter's consider P_ee plus its white roll/pitch variance",
             "containment": "share of the 1 Hz instants of all runs after evaluated_from_h with |error| <= 3 sigma",
             "heading_rms_arcmin": "1 Hz heading error of all runs after evaluated_from_h",
             "steady_heading_rms_arcmin": "1 Hz heading error of all runs over the last 40 % of the run",
@@ -474,6 +475,7 @@ fn print_summary(s: &Summary, wall: Duration, out: &Path) {
         ("heading", &s.heading_nees),
         ("full state", &s.full_nees),
         ("informed", &s.informed_nees),
+        ("tilt", &s.tilt_nees),
     ] {
         println!(
             "average NEES {name:>10} (dof {:.1}): inside its 95 % band at {:.1} % of {} epochs \
@@ -486,6 +488,10 @@ fn print_summary(s: &Summary, wall: Duration, out: &Path) {
             n.mean_per_dof
         );
     }
+    println!(
+        "roll and pitch inside ±3σ (the tilt σ the ESG filter takes) {:.2} %",
+        100.0 * s.tilt_inside_3sigma
+    );
     println!(
         "montecarlo.json, epochs.csv, runs.csv and 2 figures in {}",
         out.display()

@@ -451,3 +451,58 @@ fn the_drift_alone_is_the_drift_of_the_jacobian_step_bit_for_bit() {
         }
     }
 }
+
+#[test]
+fn consider_jacobians_match_finite_differences() {
+    // ε = (roll error, pitch error) of the vertical (docs/vertical.md §6): ∂z/∂ε of both
+    // modes' measurements and ∂K/∂ε of the own heading through the fixed point, (V10).
+    for (pi, p) in points().iter().enumerate() {
+        let k_ref = p.heading + 0.001;
+        let he =
+            vertical_error_jacobian(&calibration_noise_jacobian(&p.est, &p.epoch, k_ref, &p.int));
+        let hv = vertical_error_jacobian(&vertical_noise_jacobian(&p.est, &p.epoch));
+        let own = own_heading(&p.est, &p.epoch, p.heading);
+        let s = heading_sensitivity(&p.est, &p.epoch, &p.int, own).unwrap();
+        let gk = [
+            s.by_roll_pitch[0] / (1.0 - s.by_h2_heading),
+            s.by_roll_pitch[1] / (1.0 - s.by_h2_heading),
+        ];
+        let e = 1e-6;
+        for j in 0..2 {
+            let perturb = |sign: f64| {
+                let mut ep = p.epoch;
+                if j == 0 {
+                    ep.roll += sign * e;
+                } else {
+                    ep.pitch += sign * e;
+                }
+                (
+                    calibration_measurement(&p.est, &ep, k_ref, &p.int),
+                    vertical_measurement(&p.est, &ep),
+                    own_heading(&p.est, &ep, own),
+                )
+            };
+            let ((zp, vp, kp), (zm, vm, km)) = (perturb(1.0), perturb(-1.0));
+            for r in 0..2 {
+                check(
+                    &format!("pt {pi} H_e[{r}][{j}]"),
+                    he[(r, j)],
+                    (zp[r] - zm[r]) / (2.0 * e),
+                    he.abs().max(),
+                );
+            }
+            check(
+                &format!("pt {pi} Hv_e[{j}]"),
+                hv[j],
+                (vp - vm) / (2.0 * e),
+                hv.abs().max(),
+            );
+            check(
+                &format!("pt {pi} dK/de[{j}]"),
+                gk[j],
+                wrap_pi(kp - km) / (2.0 * e),
+                gk[0].abs().max(gk[1].abs()),
+            );
+        }
+    }
+}

@@ -1,8 +1,10 @@
 //! The heading through the IMU vertical (docs/vertical.md §5–§7): the paper's correction
 //! scenario (moored, 59.93° N, coarse start 100′ off) with `[imu] grade = "fog"` or `"mems"`,
 //! the IMU 5 m up the mast, the core driven as the service drives it (payloads → conversions),
-//! roll and pitch from [`ImuVertical`], the ESG filter's roll/pitch σ from the vertical's σ,
-//! the triad heading fed back to the vertical's azimuth. The truth is read only to score.
+//! roll and pitch from [`ImuVertical`], the ESG filter's roll/pitch σ from the vertical's
+//! white part and its consider state from the vertical's tilt covariance (docs/vertical.md §6;
+//! the augmented covariance positive definite at every update), the triad heading fed back to
+//! the vertical's azimuth. The truth is read only to score.
 //! `VERT_HOURS` sets the run's length (default 8 h; scores over the last 40 %), `VERT_SEEDS`
 //! the seeds (default `1`, e.g. `1,2,3,4,5`).
 
@@ -15,6 +17,7 @@ use ssgc_service::core::estimator::FilterTuning;
 use ssgc_service::core::vertical::config::{ImuGrade, VerticalConfig};
 use ssgc_service::core::vertical::ImuVertical;
 use ssgc_service::pipeline::convert;
+use ssgc_service::pipeline::vertical::Vertical;
 
 #[derive(Debug)]
 struct Figures {
@@ -61,8 +64,14 @@ fn run(grade: ImuGrade, name: &str, seed: u64) -> Figures {
         .unwrap_or(8.0);
     let sc = scenario(name, seed, hours);
     let mut est = common::estimator(&sc);
-    let mut vertical = VerticalConfig::for_grade(grade, [0.0, 0.0, 5.0])
-        .map(|cfg| ImuVertical::new(cfg, sc.site.lat_deg.to_radians(), 0.0));
+    let mut vertical = VerticalConfig::for_grade(grade, [0.0, 0.0, 5.0]).map(|cfg| {
+        Vertical::Imu(Box::new(ImuVertical::new(
+            cfg,
+            sc.site.lat_deg.to_radians(),
+            0.0,
+        )))
+    });
+    let (mut spd_checked, mut spd_failed) = (0u64, 0u64);
     let t0 = sc.epoch_ns();
     let score_from_s = 0.6 * hours * 3600.0;
     let mut window: Vec<f64> = Vec::new();
@@ -79,15 +88,16 @@ fn run(grade: ImuGrade, name: &str, seed: u64) -> Figures {
             est.aiding(&aid);
             if let Some(v) = &mut vertical {
                 v.on_aiding(&aid);
+                est.set_vertical_tilt_covariance(v.correlated_covariance());
             }
         }
         let mut input = convert::esg_input(&esg_sample(&step.esg));
         let mut sol = None;
-        if let Some(v) = &vertical {
-            let s = v.solution(&input);
+        if let Some(v) = &mut vertical {
+            let s = v.solution(&input, true);
             input.roll = s.roll;
             input.pitch = s.pitch;
-            let sigma = s.sigma_roll.max(s.sigma_pitch);
+            let sigma = v.white_sigma().unwrap_or(s.sigma_roll.max(s.sigma_pitch));
             if (sigma / sigma_in_force - 1.0).abs() > 0.01 {
                 sigma_in_force = sigma;
                 est.set_tuning(FilterTuning {
@@ -105,6 +115,12 @@ fn run(grade: ImuGrade, name: &str, seed: u64) -> Figures {
         }
         if !step.is_measurement() {
             continue;
+        }
+        if est.covariance().consider().is_some() {
+            spd_checked += 1;
+            let a = est.covariance().augmented();
+            let symmetric = (a - a.transpose()).abs().max() <= 1e-12 * a.abs().max();
+            spd_failed += u64::from(!symmetric || a.cholesky().is_none());
         }
         let t_s = (step.esg.t_ns - t0) as f64 * 1e-9;
         let err = wrap_pi(out.heading - step.truth.heading);
@@ -153,9 +169,15 @@ fn run(grade: ImuGrade, name: &str, seed: u64) -> Figures {
         "{name} seed {seed} ({hours} h, {:.1} s): {f:?}",
         started.elapsed().as_secs_f64()
     );
-    if let Some(v) = &vertical {
+    if let Some(Vertical::Imu(v)) = &vertical {
         eprintln!("  vertical counters {:?}", v.filter().counters());
+        // The consider state is in force after leveling, and P_a stays SPD.
+        assert!(spd_checked > 0);
     }
+    assert_eq!(
+        spd_failed, 0,
+        "augmented P not SPD at {spd_failed} of {spd_checked}"
+    );
     f
 }
 

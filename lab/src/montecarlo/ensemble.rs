@@ -43,6 +43,8 @@ struct EpochSums {
     full_dof: u64,
     informed_nees: f64,
     informed_dof: u64,
+    tilt_nees: f64,
+    tilt_runs: u32,
 }
 
 /// One epoch over the runs (angles in arcmin, Δh and δ in arcsec, coefficients and C_ENH in
@@ -64,6 +66,8 @@ pub struct EpochRow {
     pub full_dof: f64,
     pub informed_nees: Band,
     pub informed_dof: f64,
+    /// Average NEES of the vertical's (roll, pitch) error, 2 dof per run.
+    pub tilt_nees: Band,
     /// Per state: mean error, RMS error, mean σ.
     pub state_mean_error: [f64; N],
     pub state_rms_error: [f64; N],
@@ -144,6 +148,7 @@ pub struct Ensemble {
     counted: u64,
     heading_inside: u64,
     state_inside: [u64; N],
+    tilt_inside: u64,
     heading_sq_sum: f64,
     steady_sq_sum: f64,
     steady_counted: u64,
@@ -169,6 +174,8 @@ impl Ensemble {
                     full_dof: 0,
                     informed_nees: 0.0,
                     informed_dof: 0,
+                    tilt_nees: 0.0,
+                    tilt_runs: 0,
                 });
             }
             let s = &mut self.epochs[k];
@@ -182,7 +189,12 @@ impl Ensemble {
             s.full_dof += u64::from(e.nees.full_dof);
             s.informed_nees += e.nees.informed;
             s.informed_dof += u64::from(e.nees.informed_dof);
+            if e.tilt_nees.is_finite() {
+                s.tilt_nees += e.tilt_nees;
+                s.tilt_runs += 1;
+            }
         }
+        self.tilt_inside += r.tilt_inside;
         self.counted += r.counted;
         self.heading_inside += r.heading_inside;
         for i in 0..N {
@@ -248,6 +260,7 @@ impl Ensemble {
                     full_dof: s.full_dof as f64 / n,
                     informed_nees: Band::new(s.informed_nees, s.informed_dof as f64, s.runs),
                     informed_dof: s.informed_dof as f64 / n,
+                    tilt_nees: Band::new(s.tilt_nees, 2.0 * f64::from(s.tilt_runs), s.tilt_runs),
                     state_mean_error: per_state(&mean),
                     state_rms_error: per_state(&rms),
                     state_mean_sigma: per_state(&sig),
@@ -293,6 +306,8 @@ impl Ensemble {
             heading_nees: band_stats(&|r| (r.heading_nees, 1.0)),
             full_nees: band_stats(&|r| (r.full_nees, r.full_dof)),
             informed_nees: band_stats(&|r| (r.informed_nees, r.informed_dof)),
+            tilt_nees: band_stats(&|r| (r.tilt_nees, 2.0)),
+            tilt_inside_3sigma: self.tilt_inside as f64 / (2 * self.counted) as f64,
             gated: self.runs.iter().map(|r| r.gated).sum(),
             updates: self.runs.iter().map(|r| r.updates).sum(),
         }
@@ -330,6 +345,10 @@ pub struct Summary {
     pub heading_nees: NeesStats,
     pub full_nees: NeesStats,
     pub informed_nees: NeesStats,
+    /// The vertical's (roll, pitch) NEES, 2 dof, and the share of the 1 Hz instants (per
+    /// axis) inside ±3σ of the tilt σ the ESG filter takes.
+    pub tilt_nees: NeesStats,
+    pub tilt_inside_3sigma: f64,
     /// Innovations gated and updates made, all runs.
     pub gated: u64,
     pub updates: u64,

@@ -90,6 +90,17 @@ pub fn state_errors(est: &Estimator, truth: &TruthEpoch) -> [f64; N] {
     x
 }
 
+/// The covariance of the vertical's (roll, pitch) error as the ESG filter takes it, rad²:
+/// the consider block's P_εε (docs/vertical.md §6) plus the white roll/pitch variance.
+pub fn tilt_covariance(est: &Estimator) -> nalgebra::Matrix2<f64> {
+    let white = est.tuning().roll_pitch_sigma.powi(2);
+    let correlated = est
+        .covariance()
+        .consider()
+        .map_or(nalgebra::Matrix2::zeros(), |c| c.p_ee);
+    correlated + nalgebra::Matrix2::identity() * white
+}
+
 /// One epoch of the grid.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EpochSample {
@@ -105,6 +116,9 @@ pub struct EpochSample {
     pub sigmas: [f64; N],
     /// NEES of the state.
     pub nees: Nees,
+    /// NEES of the vertical's (roll, pitch) error (2 dof) under the tilt covariance the ESG
+    /// filter takes (its consider block's P_εε plus the white roll/pitch variance).
+    pub tilt_nees: f64,
 }
 
 /// What a run keeps.
@@ -120,6 +134,8 @@ pub struct RunRecord {
     pub heading_inside: u64,
     /// Of those, with |state error| ≤ 3σ, per state.
     pub state_inside: [u64; N],
+    /// Of those, with |roll error| and |pitch error| ≤ 3σ (counted per axis).
+    pub tilt_inside: u64,
     /// Σ heading error² over the counted instants, rad².
     pub heading_sq_sum: f64,
     /// Σ heading error² and count over the last 40 % of the run (steady state).
@@ -156,6 +172,7 @@ impl Probe {
                 counted: 0,
                 heading_inside: 0,
                 state_inside: [0; N],
+                tilt_inside: 0,
                 heading_sq_sum: 0.0,
                 steady_sq_sum: 0.0,
                 steady_counted: 0,
@@ -182,6 +199,14 @@ impl Probe {
         let heading_error = wrap_pi(out.heading - truth.heading);
         let errors = state_errors(est, truth);
         let sigmas: [f64; N] = est.covariance().sigmas().into();
+        let tilt_error = nalgebra::Vector2::new(
+            wrap_pi(out.roll - truth.roll),
+            wrap_pi(out.pitch - truth.pitch),
+        );
+        let tilt_cov = tilt_covariance(est);
+        let tilt_nees = tilt_cov
+            .try_inverse()
+            .map_or(f64::NAN, |inv| tilt_error.dot(&(inv * tilt_error)));
         let r = &mut self.record;
         r.final_heading_error = heading_error;
         r.updates = est.counters().updates;
@@ -192,6 +217,9 @@ impl Probe {
             r.heading_sq_sum += heading_error * heading_error;
             for i in 0..N {
                 r.state_inside[i] += u64::from(errors[i].abs() <= 3.0 * sigmas[i]);
+            }
+            for i in 0..2 {
+                r.tilt_inside += u64::from(tilt_error[i].abs() <= 3.0 * tilt_cov[(i, i)].sqrt());
             }
         }
         if v.t_s >= self.steady_from_s {
@@ -208,6 +236,7 @@ impl Probe {
                 errors,
                 sigmas,
                 nees: nees(&errors, est.covariance().matrix(), &prior),
+                tilt_nees,
             });
         }
     }

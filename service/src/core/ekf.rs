@@ -94,6 +94,20 @@ pub struct Covariance {
     f: SMatrix<f64, 2, N>,
     /// Time the held F has run since Φ_k last took it in, s.
     held_s: f64,
+    /// The Schmidt consider block, when the vertical's error is correlated (docs/vertical.md §6).
+    consider: Option<Consider>,
+}
+
+/// The Schmidt–Kalman consider block (docs/vertical.md §6; Brown & Hwang ch. 9, Groves
+/// §3.4.4): ε = (roll error, pitch error) of the vertical that the measurements are built with,
+/// random constants carried in the covariance but never estimated (no gain row). P_εε follows
+/// the vertical filter's tilt covariance; P_xε is carried through prediction and update.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Consider {
+    /// P_εε, rad² (roll, pitch).
+    pub p_ee: Matrix2<f64>,
+    /// P_xε, as of the last propagation or update (state units × rad).
+    pub p_xe: SMatrix<f64, N, 2>,
 }
 
 /// One transition of `f` held over `dt` applied to Φ's first rows (a, b): Φ_j = E + F dT +
@@ -136,7 +150,43 @@ impl Covariance {
             q: noise.diagonal(),
             f: SMatrix::zeros(),
             held_s: 0.0,
+            consider: None,
         }
+    }
+
+    /// The consider block, if any.
+    pub fn consider(&self) -> Option<&Consider> {
+        self.consider.as_ref()
+    }
+
+    /// Replaces the consider block (checkpoint restore, tests).
+    pub fn set_consider(&mut self, consider: Option<Consider>) {
+        self.consider = consider;
+    }
+
+    /// Takes the vertical's current ε covariance, right after a propagation: ε's new value is
+    /// the old one mapped by A = L_new L_old⁻¹ (Cholesky factors), which keeps ε a fully
+    /// correlated random constant whose covariance is the vertical's, P_xε ← P_xε Aᵀ. The first
+    /// ε (or one after a non-positive-definite P_εε) is uncorrelated with x; `None` removes
+    /// the block.
+    pub fn feed_consider(&mut self, p_ee: Option<&Matrix2<f64>>) {
+        let Some(pn) = p_ee else {
+            self.consider = None;
+            return;
+        };
+        let pn = (pn + pn.transpose()) * 0.5;
+        let p_xe = match (&self.consider, pn.cholesky()) {
+            (Some(c), Some(ln)) => match c.p_ee.cholesky() {
+                Some(lo) => {
+                    let lo = lo.l();
+                    let a = ln.l() * lo.try_inverse().unwrap_or_else(Matrix2::zeros);
+                    c.p_xe * a.transpose()
+                }
+                None => SMatrix::zeros(),
+            },
+            _ => SMatrix::zeros(),
+        };
+        self.consider = Some(Consider { p_ee: pn, p_xe });
     }
 
     /// P as of the last propagation or update.
@@ -239,6 +289,10 @@ impl Covariance {
         r.fixed_view_mut::<2, 2>(0, 0).copy_from(t);
         self.p = Self::congruence(&r, &self.p);
         self.symmetrize();
+        if let Some(c) = self.consider.as_mut() {
+            let top = t * c.p_xe.fixed_rows::<2>(0);
+            c.p_xe.fixed_rows_mut::<2>(0).copy_from(&top);
+        }
     }
 
     /// P ← Φ P Φᵀ + Q_k, Q_k = ½ (Φ Q Φᵀ + Q) T (trapezoid); restarts the accumulation.
@@ -253,6 +307,12 @@ impl Covariance {
         let qk = (Self::congruence(&r, &qd) + qd) * (0.5 * t);
         self.p = Self::congruence(&r, &self.p) + qk;
         self.symmetrize();
+        if let Some(c) = self.consider.as_mut() {
+            // Φ P_xε: Φ differs from E in its first two rows only (ε adds nothing to F:
+            // docs/vertical.md §6).
+            let top = r * c.p_xe;
+            c.p_xe.fixed_rows_mut::<2>(0).copy_from(&top);
+        }
         self.phi_a = Matrix2::identity();
         self.phi_b = SMatrix::zeros();
         self.elapsed_s = 0.0;
@@ -261,22 +321,7 @@ impl Covariance {
     /// Variance of the output `g · x` now, between updates: (g Φ) P (g Φ)ᵀ + g Q gᵀ T, Φ the
     /// transition since the last propagation (Φ_k and the held interval).
     pub fn output_variance(&self, g: &StateRow) -> f64 {
-        let mut b_now = SMatrix::<f64, 2, NP>::zeros();
-        let a_now;
-        let (a, b) = if self.held_s != 0.0 {
-            a_now = advance(&self.phi_a, &self.phi_b, &self.f, self.held_s, &mut b_now);
-            (&a_now, &b_now)
-        } else {
-            (&self.phi_a, &self.phi_b)
-        };
-        // g Φ: Φ differs from E in its first two rows only.
-        let (g0, g1) = (g[0], g[1]);
-        let mut gp = [0.0; N];
-        gp[0] = g0 * a[(0, 0)] + g1 * a[(1, 0)];
-        gp[1] = g0 * a[(0, 1)] + g1 * a[(1, 1)];
-        for j in 0..NP {
-            gp[2 + j] = g[2 + j] + (g0 * b[(0, j)] + g1 * b[(1, j)]);
-        }
+        let gp = self.row_through_transition(g);
         // gp P gpᵀ of the symmetric P: the diagonal plus twice the strict upper triangle,
         // the triangle as column sums (independent lanes: no long chain of dependent adds).
         let mut upper = [0.0; N];
@@ -294,6 +339,106 @@ impl Covariance {
             v += g[i] * g[i] * self.q[i] * self.since_propagation_s();
         }
         v
+    }
+
+    /// g Φ, Φ the transition since the last propagation (Φ_k and the held interval).
+    fn row_through_transition(&self, g: &StateRow) -> [f64; N] {
+        let mut b_now = SMatrix::<f64, 2, NP>::zeros();
+        let a_now;
+        let (a, b) = if self.held_s != 0.0 {
+            a_now = advance(&self.phi_a, &self.phi_b, &self.f, self.held_s, &mut b_now);
+            (&a_now, &b_now)
+        } else {
+            (&self.phi_a, &self.phi_b)
+        };
+        // g Φ: Φ differs from E in its first two rows only.
+        let (g0, g1) = (g[0], g[1]);
+        let mut gp = [0.0; N];
+        gp[0] = g0 * a[(0, 0)] + g1 * a[(1, 0)];
+        gp[1] = g0 * a[(0, 1)] + g1 * a[(1, 1)];
+        for j in 0..NP {
+            gp[2 + j] = g[2 + j] + (g0 * b[(0, j)] + g1 * b[(1, j)]);
+        }
+        gp
+    }
+
+    /// The consider terms of the variance of the output `g · x + g_ε · ε` now (V10):
+    /// g_ε P_εε g_εᵀ + 2 (g Φ) P_xε g_εᵀ; zero without a consider block.
+    pub fn consider_variance(&self, g: &StateRow, g_e: &[f64; 2]) -> f64 {
+        let Some(c) = &self.consider else {
+            return 0.0;
+        };
+        let ge = nalgebra::Vector2::new(g_e[0], g_e[1]);
+        let gp = self.row_through_transition(g);
+        let xe = c.p_xe * ge;
+        let cross: f64 = gp.iter().zip(xe.iter()).map(|(a, b)| a * b).sum();
+        ge.dot(&(c.p_ee * ge)) + 2.0 * cross
+    }
+
+    /// The Kalman gain of x and the augmented S for rows `h` over x and `h_e` over ε (the
+    /// consider block; without one, [`gain`](Self::gain)): C = P Hᵀ + P_xε H_εᵀ,
+    /// S = H C + H_ε (H P_xε + H_ε P_εε)ᵀ + R, K = C S⁻¹ (no gain for ε).
+    pub fn gain_considering<const M: usize>(
+        &self,
+        h: &SMatrix<f64, M, N>,
+        h_e: &SMatrix<f64, M, 2>,
+        r: &SMatrix<f64, M, M>,
+    ) -> Result<(SMatrix<f64, N, M>, SMatrix<f64, M, M>), UpdateError> {
+        let Some(c) = &self.consider else {
+            return self.gain(h, r);
+        };
+        let ch = self.p * h.transpose() + c.p_xe * h_e.transpose();
+        let d = h * c.p_xe + h_e * c.p_ee;
+        let s = h * ch + h_e * d.transpose() + r;
+        let s = (s + s.transpose()) * 0.5;
+        let s_inv = s.try_inverse().ok_or(UpdateError::SingularInnovation)?;
+        Ok((ch * s_inv, s))
+    }
+
+    /// The Joseph form of the augmented covariance for any gain K of x (ε's gain is zero):
+    /// M = [[I − K H, −K H_ε], [0, I]], P_a ← M P_a Mᵀ + K R Kᵀ, i.e.
+    /// P ← P − K Cᵀ − C Kᵀ + K S Kᵀ, P_xε ← P_xε − K (H P_xε + H_ε P_εε), P_εε unchanged;
+    /// symmetrized, refused when P is not positive definite. Without a consider block,
+    /// [`joseph`](Self::joseph).
+    pub fn joseph_considering<const M: usize>(
+        &mut self,
+        k: &SMatrix<f64, N, M>,
+        h: &SMatrix<f64, M, N>,
+        h_e: &SMatrix<f64, M, 2>,
+        r: &SMatrix<f64, M, M>,
+    ) -> Result<(), UpdateError> {
+        let Some(c) = self.consider else {
+            return self.joseph(k, h, r);
+        };
+        let ch = self.p * h.transpose() + c.p_xe * h_e.transpose();
+        let d = h * c.p_xe + h_e * c.p_ee;
+        let s = h * ch + h_e * d.transpose() + r;
+        let kc = k * ch.transpose();
+        let mut p = self.p - kc - kc.transpose() + k * s * k.transpose();
+        p = (p + p.transpose()) * 0.5;
+        if !is_positive_definite(&p) {
+            return Err(UpdateError::NotPositiveDefinite);
+        }
+        self.p = p;
+        self.consider = Some(Consider {
+            p_ee: c.p_ee,
+            p_xe: c.p_xe - k * d,
+        });
+        Ok(())
+    }
+
+    /// The augmented covariance [[P, P_xε], [P_εx, P_εε]] (tests, evaluation); P alone
+    /// bordered by zeros without a consider block.
+    pub fn augmented(&self) -> SMatrix<f64, { N + 2 }, { N + 2 }> {
+        let mut a = SMatrix::<f64, { N + 2 }, { N + 2 }>::zeros();
+        a.fixed_view_mut::<N, N>(0, 0).copy_from(&self.p);
+        if let Some(c) = &self.consider {
+            a.fixed_view_mut::<N, 2>(0, N).copy_from(&c.p_xe);
+            a.fixed_view_mut::<2, N>(N, 0)
+                .copy_from(&c.p_xe.transpose());
+            a.fixed_view_mut::<2, 2>(N, N).copy_from(&c.p_ee);
+        }
+        a
     }
 
     /// The Kalman gain and S for measurement rows `h` with noise covariance `r`.
@@ -373,6 +518,9 @@ pub struct CovarianceState {
     pub q: [f64; N],
     /// Time the held F has run since Φ_k took it in, s (its rows are the estimator's).
     pub held_s: f64,
+    /// The consider block: P_εε (2×2) then P_xε (N×2), column-major; absent without one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub consider: Option<Vec<f64>>,
 }
 
 impl Covariance {
@@ -387,6 +535,11 @@ impl Covariance {
             elapsed_s: self.elapsed_s,
             q: self.q,
             held_s: self.held_s,
+            consider: self.consider.map(|c| {
+                let mut v = c.p_ee.as_slice().to_vec();
+                v.extend_from_slice(c.p_xe.as_slice());
+                v
+            }),
         }
     }
 
@@ -406,6 +559,14 @@ impl Covariance {
         {
             return None;
         }
+        let consider = match &state.consider {
+            None => None,
+            Some(v) if v.len() == 4 + 2 * N && v.iter().all(|x| x.is_finite()) => Some(Consider {
+                p_ee: Matrix2::from_column_slice(&v[..4]),
+                p_xe: SMatrix::from_column_slice(&v[4..]),
+            }),
+            Some(_) => return None,
+        };
         Some(Self {
             p,
             phi_a: Matrix2::from_column_slice(&state.phi_a),
@@ -414,6 +575,7 @@ impl Covariance {
             q: state.q,
             f: SMatrix::zeros(),
             held_s: state.held_s,
+            consider,
         })
     }
 }
@@ -583,5 +745,125 @@ mod tests {
         cov.joseph(&k, &h, &r).unwrap();
         assert!((cov.matrix() - want).abs().max() < 1e-12);
         assert!(cov.is_positive_definite());
+    }
+
+    type Aug = SMatrix<f64, { N + 2 }, { N + 2 }>;
+
+    /// A covariance with a correlated consider block: a dense SPD 22 × 22 P_a.
+    fn considered() -> Covariance {
+        let noise = ProcessNoise {
+            spin_axis: 1e-12,
+            coefficients: 1e-9,
+            misalignment: 0.0,
+            c_enh: 1e-10,
+        };
+        let mut cov = Covariance::from_sigmas(&[0.0; N], &noise);
+        let l = Aug::from_fn(|i, j| {
+            if j > i {
+                0.0
+            } else if i == j {
+                0.5 + 0.01 * i as f64
+            } else {
+                0.05 * ((i * 7 + j * 3) as f64).sin()
+            }
+        });
+        let a = l * l.transpose();
+        cov.set_matrix(a.fixed_view::<N, N>(0, 0).into_owned());
+        cov.set_consider(Some(Consider {
+            p_ee: a.fixed_view::<2, 2>(N, N).into_owned(),
+            p_xe: a.fixed_view::<N, 2>(0, N).into_owned(),
+        }));
+        cov
+    }
+
+    #[test]
+    fn the_schmidt_update_is_the_augmented_joseph_form_with_zero_gain_rows_for_eps() {
+        let mut cov = considered();
+        let pa = cov.augmented();
+        let h = SMatrix::<f64, 2, N>::from_fn(|r, c| ((r + 1) as f64 * c as f64 * 0.3).sin());
+        let he = SMatrix::<f64, 2, 2>::new(0.7, -0.2, 0.1, 0.9);
+        let r = SMatrix::<f64, 2, 2>::new(0.1, 0.01, 0.01, 0.2);
+        let mut ha = SMatrix::<f64, 2, { N + 2 }>::zeros();
+        ha.fixed_view_mut::<2, N>(0, 0).copy_from(&h);
+        ha.fixed_view_mut::<2, 2>(0, N).copy_from(&he);
+        // Textbook: K_a = P_a H_aᵀ S⁻¹ with ε's rows zeroed; P_a ← M P_a Mᵀ + K_a R K_aᵀ.
+        let s = ha * pa * ha.transpose() + r;
+        let mut ka = pa * ha.transpose() * s.try_inverse().unwrap();
+        ka.fixed_rows_mut::<2>(N).fill(0.0);
+        let m = Aug::identity() - ka * ha;
+        let want = m * pa * m.transpose() + ka * r * ka.transpose();
+        let (k, s_got) = cov.gain_considering(&h, &he, &r).unwrap();
+        assert!((s_got - s).abs().max() < 1e-12 * s.abs().max());
+        assert!((k - ka.fixed_rows::<N>(0)).abs().max() < 1e-12);
+        cov.joseph_considering(&k, &h, &he, &r).unwrap();
+        let got = cov.augmented();
+        assert!(
+            (got - want).abs().max() < 1e-12,
+            "{}",
+            (got - want).abs().max()
+        );
+        assert_eq!(got.fixed_view::<2, 2>(N, N), pa.fixed_view::<2, 2>(N, N));
+        assert!(got.cholesky().is_some());
+        // Without ε's rows of the gain, P_εε is unchanged and the gain differs from the
+        // estimating filter's: the considered ε is not estimated.
+        let full = pa * ha.transpose() * s.try_inverse().unwrap();
+        assert!(full.fixed_rows::<2>(N).abs().max() > 1e-3);
+    }
+
+    #[test]
+    fn propagation_and_feeding_carry_the_cross_covariance_and_keep_p_a_positive_definite() {
+        let mut f = SMatrix::<f64, 2, N>::zeros();
+        for c in 0..N {
+            f[(0, c)] = 1e-2 * (c as f64 + 1.0).sin();
+            f[(1, c)] = 2e-2 * (c as f64 * 0.7).cos();
+        }
+        let mut cov = considered();
+        let pa = cov.augmented();
+        cov.set_dynamics(&f);
+        for _ in 0..10 {
+            cov.hold(0.1);
+        }
+        let mut phi = Aug::identity();
+        phi.fixed_view_mut::<N, N>(0, 0).copy_from(&cov.phi());
+        let pxe_want = (phi * pa * phi.transpose())
+            .fixed_view::<N, 2>(0, N)
+            .into_owned();
+        cov.propagate();
+        let c = *cov.consider().unwrap();
+        assert!((c.p_xe - pxe_want).abs().max() < 1e-12);
+        // A new P_εε: ε is mapped by L_new L_old⁻¹, P_a stays SPD and P_εε is the new one.
+        let pn = Matrix2::new(0.09, 0.01, 0.01, 0.04);
+        cov.feed_consider(Some(&pn));
+        let a = cov.augmented();
+        assert_eq!(a.fixed_view::<2, 2>(N, N), pn);
+        assert!(a.cholesky().is_some());
+        let lo = c.p_ee.cholesky().unwrap().l();
+        let ln = pn.cholesky().unwrap().l();
+        let am = ln * lo.try_inverse().unwrap();
+        assert!(
+            (cov.consider().unwrap().p_xe - c.p_xe * am.transpose())
+                .abs()
+                .max()
+                < 1e-15
+        );
+        // Zero (not positive definite): ε no longer correlated with x; None: no block.
+        cov.feed_consider(Some(&Matrix2::zeros()));
+        assert_eq!(cov.consider().unwrap().p_xe, SMatrix::<f64, N, 2>::zeros());
+        cov.feed_consider(None);
+        assert!(cov.consider().is_none());
+    }
+
+    #[test]
+    fn the_heading_variance_has_the_consider_terms_of_v10() {
+        let cov = considered();
+        let g = StateRow::from_fn(|_, c| (c as f64 * 0.4).cos());
+        let ge = [0.3, -1.2];
+        let mut ga = SMatrix::<f64, 1, { N + 2 }>::zeros();
+        ga.fixed_view_mut::<1, N>(0, 0).copy_from(&g);
+        ga[N] = ge[0];
+        ga[N + 1] = ge[1];
+        let want = (ga * cov.augmented() * ga.transpose())[0];
+        let got = cov.output_variance(&g) + cov.consider_variance(&g, &ge);
+        assert!((got - want).abs() < 1e-12 * want);
     }
 }

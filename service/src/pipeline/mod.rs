@@ -702,10 +702,15 @@ impl<W: Stopwatch> Pipeline<W> {
         }
     }
 
-    /// The ESG filter's roll/pitch σ (its R of the vertical) follows the IMU vertical's larger
-    /// σ, changed when it moves by more than 1 % (docs/vertical.md §6, §9).
+    /// The ESG filter's roll/pitch σ (its R of the vertical) follows the IMU vertical: its
+    /// white part once leveled (the correlated rest is the consider state, handed at each
+    /// aiding), its larger σ while leveling; changed when it moves by more than 1 %
+    /// (docs/vertical.md §6, §9).
     fn follow_vertical_sigma(&mut self, vertical: &VerticalSolution) {
-        let sigma = vertical.sigma_roll.max(vertical.sigma_pitch);
+        let sigma = self
+            .vertical
+            .white_sigma()
+            .unwrap_or(vertical.sigma_roll.max(vertical.sigma_pitch));
         let in_force = self.est.tuning().roll_pitch_sigma;
         if sigma.is_finite() && sigma > 0.0 && (sigma / in_force - 1.0).abs() > 0.01 {
             self.est.set_tuning(FilterTuning {
@@ -726,6 +731,11 @@ impl<W: Stopwatch> Pipeline<W> {
     ) -> (Result<StepOutput<SigmaDeferred>, StepError>, f64, bool) {
         while let Some(aid) = self.aiding.pop_due(s.t_ns) {
             self.vertical.on_aiding(&aid);
+            if matches!(self.vertical, Vertical::Imu(_)) {
+                // The consider state's covariance, for the update this aiding brings.
+                let tilt = self.vertical.correlated_covariance();
+                self.est.set_vertical_tilt_covariance(tilt);
+            }
             self.est.aiding(&aid);
             self.aiding_in_core = true;
         }

@@ -25,8 +25,10 @@
 //! ```
 
 use bus_schema::VerticalSource;
+use nalgebra::Matrix2;
 
 use crate::core::inputs::{AidingInput, EsgInput, ImuInput, VerticalSolution};
+use crate::core::vertical::model::{roll_pitch_jacobian, PSI};
 use crate::core::vertical::ImuVertical;
 use crate::files::ServiceConfig;
 
@@ -100,6 +102,35 @@ impl Vertical {
             }
             // A step without its IMU sample keeps the filter's last attitude.
             Vertical::Imu(v) => v.solution(esg),
+        }
+    }
+
+    /// The white part of the roll/pitch error, 1σ rad, once the IMU vertical has leveled:
+    /// its unmodelled periodic tilt (the rest is the correlated part,
+    /// [`Vertical::correlated_covariance`]). `None` for the given vertical and while leveling.
+    #[inline]
+    pub fn white_sigma(&self) -> Option<f64> {
+        match self {
+            Vertical::Imu(v) if v.filter().is_leveled() => {
+                Some(v.filter().config().periodic_tilt_sigma())
+            }
+            _ => None,
+        }
+    }
+
+    /// The covariance of the roll/pitch errors that stay correlated for hours (the tilt
+    /// block of the IMU vertical's P, accelerometer biases included, mapped to roll and pitch),
+    /// rad², for the ESG filter's consider state (docs/vertical.md §6). `None` for the given
+    /// vertical (white) and while leveling.
+    pub fn correlated_covariance(&self) -> Option<Matrix2<f64>> {
+        match self {
+            Vertical::Imu(v) if v.filter().is_leveled() => {
+                let f = v.filter();
+                let j = roll_pitch_jacobian(f.attitude());
+                let pp = f.covariance().fixed_view::<3, 3>(PSI, PSI).into_owned();
+                Some(j * pp * j.transpose())
+            }
+            _ => None,
         }
     }
 

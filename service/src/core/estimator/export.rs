@@ -199,6 +199,8 @@ impl<M: DriftModel> Estimator<M> {
                 cov,
                 int: Dcm::from_matrix(Matrix3::from_column_slice(&state.int)),
                 omega: Vec3::from_array(state.omega),
+                // Handed in again by the shell before the next measurement.
+                vertical_tilt: None,
             },
             clock: StepClock {
                 last_t_ns: state.last_t_ns,

@@ -134,6 +134,13 @@ impl<M: DriftModel> Estimator<M> {
         let mut v = self.filter.cov.output_variance(grad);
         v += noise.pickoff_var;
         v += noise.roll_pitch_var;
+        if self.filter.cov.consider().is_some() {
+            // (V10): the vertical's correlated error and its cross-covariance with x.
+            v += self
+                .filter
+                .cov
+                .consider_variance(grad, &noise.roll_pitch_gradient);
+        }
         Some(v.max(0.0).sqrt())
     }
 
@@ -162,6 +169,7 @@ impl<M: DriftModel> Estimator<M> {
                 .iter()
                 .map(|g| (g * sr).powi(2))
                 .sum::<f64>(),
+            roll_pitch_gradient: [s.by_roll_pitch[0] * gain, s.by_roll_pitch[1] * gain],
             no_azimuth: false,
         }
     }

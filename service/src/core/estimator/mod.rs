@@ -21,6 +21,7 @@ use crate::core::state::{C_ENH, DELTA, K0, N};
 use esg_model::drift_model::{DriftModel, HarmonicDriftModel, N_COEFFS};
 use esg_model::frames::{Dcm, Inertial, QuasiInertial, Vec3};
 use esg_model::triad::{TriadError, MAX_LATITUDE};
+use nalgebra::Matrix2;
 
 mod export;
 mod heading;
@@ -43,6 +44,8 @@ pub use types::{
 struct HeadingNoise {
     pickoff_var: f64,
     roll_pitch_var: f64,
+    /// ∂K/∂γ and ∂K/∂θ of the heading (through the fixed point), for the consider terms.
+    roll_pitch_gradient: [f64; 2],
     /// 1 − G_K ≈ 0: no azimuth in the triad at all.
     no_azimuth: bool,
 }
@@ -66,6 +69,9 @@ struct FilterState {
     int: Dcm<QuasiInertial, Inertial>,
     /// ω^i of the last step, rad/s.
     omega: Vec3<Inertial>,
+    /// The vertical's roll/pitch error covariance handed in, rad², taken into the consider
+    /// block at the next propagation (`None`: a white vertical, no consider block).
+    vertical_tilt: Option<Matrix2<f64>>,
 }
 
 /// The time base of the steps.
@@ -194,6 +200,7 @@ impl<M: DriftModel> Estimator<M> {
                 cov: Covariance::from_sigmas(&[0.0; N], &tuning.process),
                 int: Dcm::identity(),
                 omega: Vec3::zeros(),
+                vertical_tilt: None,
             },
             clock: StepClock {
                 last_t_ns: None,
@@ -241,6 +248,15 @@ impl<M: DriftModel> Estimator<M> {
             chi2_threshold(1, tuning.gate_probability),
             chi2_threshold(2, tuning.gate_probability),
         ];
+    }
+
+    /// The covariance of the roll and pitch errors of the vertical that the next steps use,
+    /// rad² (roll, pitch), when those errors are correlated in time (an IMU vertical): the
+    /// consider state ε of docs/vertical.md §6, taken at the next measurement's propagation.
+    /// The tuning's `roll_pitch_sigma` is then the white part only. `None` (the default, the
+    /// given vertical): white errors, no consider state, the filter exactly as without it.
+    pub fn set_vertical_tilt_covariance(&mut self, p: Option<Matrix2<f64>>) {
+        self.filter.vertical_tilt = p.filter(|m| m.iter().all(|v| v.is_finite()));
     }
 
     /// The tuning in force.

@@ -8,8 +8,8 @@ use crate::core::ekf::{Covariance, UpdateError};
 use crate::core::inputs::{AidingInput, HeadingAid, Position};
 use crate::core::model::{
     calibration_jacobian, calibration_measurement, calibration_noise_jacobian, position_sigmas_rad,
-    quasi_inertial_frame, vertical_jacobian, vertical_measurement, vertical_noise_jacobian, Epoch,
-    Estimate, NoiseSigmas,
+    quasi_inertial_frame, vertical_error_jacobian, vertical_jacobian, vertical_measurement,
+    vertical_noise_jacobian, Epoch, Estimate, NoiseSigmas,
 };
 use crate::core::state::{StateVector, K0, N};
 use esg_model::earth::ARCSEC;
@@ -59,6 +59,11 @@ impl<M: DriftModel> Estimator<M> {
         }
         if measurement_due {
             self.filter.cov.propagate();
+            if self.filter.vertical_tilt.is_some() || self.filter.cov.consider().is_some() {
+                self.filter
+                    .cov
+                    .feed_consider(self.filter.vertical_tilt.as_ref());
+            }
             self.measurement_update(epoch, position);
         }
         // A switch never happens in the step of a reset (§5.1): it waits one step.
@@ -122,6 +127,7 @@ impl<M: DriftModel> Estimator<M> {
                     consider,
                     up,
                     &r,
+                    &vertical_error_jacobian(&g),
                     |est| SVector::<f64, 2>::from(calibration_measurement(est, epoch, k_ref, &int)),
                     |est| calibration_jacobian(est, epoch, k_ref, &int),
                 )
@@ -135,6 +141,7 @@ impl<M: DriftModel> Estimator<M> {
                     consider,
                     up,
                     &r,
+                    &vertical_error_jacobian(&g),
                     |est| SVector::<f64, 1>::new(vertical_measurement(est, epoch)),
                     |est| vertical_jacobian(est, epoch, &int),
                 )
@@ -179,13 +186,16 @@ impl<M: DriftModel> Estimator<M> {
     }
 
     /// Gauss–Newton iterated update on c (the estimated error): y_i = z(est − c_i) + H_i c_i,
-    /// c_{i+1} = K_i y_i; the first iteration is the plain EKF update and sets the gate.
+    /// c_{i+1} = K_i y_i; the first iteration is the plain EKF update and sets the gate. With
+    /// a consider block (docs/vertical.md §6) the gain and the Joseph form are the augmented
+    /// ones (`h_e`: ∂z/∂ε), and only x is updated.
     fn iterated_update<const D: usize>(
         &mut self,
         iterations: u32,
         consider: bool,
         up: Option<Vector3<f64>>,
         r: &SMatrix<f64, D, D>,
+        h_e: &SMatrix<f64, D, 2>,
         z: impl Fn(&Estimate) -> SVector<f64, D>,
         h: impl Fn(&Estimate) -> SMatrix<f64, D, N>,
     ) -> Result<StateVector, UpdateError> {
@@ -196,7 +206,7 @@ impl<M: DriftModel> Estimator<M> {
         };
         let z0 = z(&self.filter.est);
         let h0 = h(&self.filter.est);
-        let (mut k, s) = self.filter.cov.gain(&h0, r)?;
+        let (mut k, s) = self.filter.cov.gain_considering(&h0, h_e, r)?;
         schmidt(&mut k);
         let nis = Covariance::nis(&z0, &s)?;
         self.book.last_update = UpdateRecord {
@@ -217,7 +227,7 @@ impl<M: DriftModel> Estimator<M> {
             let est_i = corrected(&self.filter.est, &cs, &self.filter.int, up.as_ref()).0;
             let hi = h(&est_i);
             let yi = z(&est_i) + hi * c;
-            let (mut ki, _) = self.filter.cov.gain(&hi, r)?;
+            let (mut ki, _) = self.filter.cov.gain_considering(&hi, h_e, r)?;
             schmidt(&mut ki);
             let next = ki * yi;
             let change = (next - c).norm();
@@ -229,7 +239,7 @@ impl<M: DriftModel> Estimator<M> {
                 break;
             }
         }
-        self.filter.cov.joseph(&k, &h_last, r)?;
+        self.filter.cov.joseph_considering(&k, &h_last, h_e, r)?;
         Ok(c)
     }
 

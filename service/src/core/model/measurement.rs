@@ -67,6 +67,13 @@ pub const NOISE_SOURCES: [&str; 8] = [
 /// 1σ of the noise sources, in `NOISE_SOURCES` order (rad).
 pub type NoiseSigmas = [f64; 8];
 
+/// ∂z/∂ε of the consider state ε = (roll error, pitch error) of the vertical
+/// (docs/vertical.md §6): the roll and pitch columns of a noise sensitivity G
+/// (`NOISE_SOURCES` 3, 4), z_v's or (z1, z2)'s.
+pub fn vertical_error_jacobian<const D: usize>(g: &SMatrix<f64, D, 8>) -> SMatrix<f64, D, 2> {
+    g.fixed_columns::<2>(3).into_owned()
+}
+
 /// σ of latitude and longitude (rad) for a horizontal position σ in metres.
 pub fn position_sigmas_rad(lat: f64, height: f64, sigma_m: f64) -> (f64, f64) {
     let (m, n) = radii_of_curvature(lat);

@@ -27,8 +27,8 @@ pub use linearization::{
     heading_sensitivity_in, mapped_drift_in, HeadingSensitivity,
 };
 pub use measurement::{
-    calibration_jacobian, calibration_noise_jacobian, position_sigmas_rad, vertical_jacobian,
-    vertical_noise_jacobian, NoiseSigmas, NOISE_SOURCES,
+    calibration_jacobian, calibration_noise_jacobian, position_sigmas_rad, vertical_error_jacobian,
+    vertical_jacobian, vertical_noise_jacobian, NoiseSigmas, NOISE_SOURCES,
 };
 
 /// The estimated quantities the nonlinear functions depend on.
