@@ -454,52 +454,84 @@ fn the_drift_alone_is_the_drift_of_the_jacobian_step_bit_for_bit() {
 
 #[test]
 fn consider_jacobians_match_finite_differences() {
-    // ε = (roll error, pitch error) of the vertical (docs/vertical.md §6): ∂z/∂ε of both
+    // ε = (ε_E, ε_N), the vertical's tilt error in geographic axes (docs/vertical.md §6): the
+    // believed attitude R(ε) C^h_c, its roll and pitch by the extraction (11); ∂z/∂ε of both
     // modes' measurements and ∂K/∂ε of the own heading through the fixed point, (V10).
     for (pi, p) in points().iter().enumerate() {
         let k_ref = p.heading + 0.001;
-        let he =
-            vertical_error_jacobian(&calibration_noise_jacobian(&p.est, &p.epoch, k_ref, &p.int));
-        let hv = vertical_error_jacobian(&vertical_noise_jacobian(&p.est, &p.epoch));
         let own = own_heading(&p.est, &p.epoch, p.heading);
+        let (th, ga) = (p.epoch.pitch, p.epoch.roll);
+        let he = vertical_error_jacobian(
+            &calibration_noise_jacobian(&p.est, &p.epoch, k_ref, &p.int),
+            k_ref,
+            th,
+            ga,
+        );
+        let hv = vertical_error_jacobian(&vertical_noise_jacobian(&p.est, &p.epoch), own, th, ga);
         let s = heading_sensitivity(&p.est, &p.epoch, &p.int, own).unwrap();
-        let gk = [
+        let j = roll_pitch_by_tilt(own, th, ga);
+        let rp = [
             s.by_roll_pitch[0] / (1.0 - s.by_h2_heading),
             s.by_roll_pitch[1] / (1.0 - s.by_h2_heading),
         ];
+        let gk = [
+            rp[0] * j[(0, 0)] + rp[1] * j[(1, 0)],
+            rp[0] * j[(0, 1)] + rp[1] * j[(1, 1)],
+        ];
+        // z_v at 59.93°: ∂z_v/∂ε ≈ (cos φ, 0), ∂K/∂ε ≈ (0, −tan φ) on a near-level base (V8).
+        if pi == 2 {
+            let lat = p.epoch.lat;
+            assert!(
+                (hv[0] - lat.cos()).abs() < 0.05 && hv[1].abs() < 0.05,
+                "{hv}"
+            );
+            assert!(
+                gk[0].abs() < 0.2 && (gk[1] + lat.tan()).abs() < 0.2,
+                "{gk:?}"
+            );
+        }
         let e = 1e-6;
-        for j in 0..2 {
-            let perturb = |sign: f64| {
+        for jc in 0..2 {
+            let tilted = |sign: f64, k: f64| {
+                let mut eps = Vector3::zeros();
+                eps[jc] = sign * e;
+                let c = rotation_from_vector(&eps) * geographic_from_body(k, th, ga).m;
                 let mut ep = p.epoch;
-                if j == 0 {
-                    ep.roll += sign * e;
-                } else {
-                    ep.pitch += sign * e;
-                }
+                ep.pitch = c[(2, 1)].asin();
+                ep.roll = (-c[(2, 0)]).atan2(c[(2, 2)]);
+                ep
+            };
+            let dz = |k: f64| {
+                let (zp, zm) = (tilted(1.0, k), tilted(-1.0, k));
                 (
-                    calibration_measurement(&p.est, &ep, k_ref, &p.int),
-                    vertical_measurement(&p.est, &ep),
-                    own_heading(&p.est, &ep, own),
+                    calibration_measurement(&p.est, &zp, k_ref, &p.int),
+                    calibration_measurement(&p.est, &zm, k_ref, &p.int),
+                    vertical_measurement(&p.est, &zp),
+                    vertical_measurement(&p.est, &zm),
                 )
             };
-            let ((zp, vp, kp), (zm, vm, km)) = (perturb(1.0), perturb(-1.0));
+            let (cp, _, _, _) = dz(k_ref);
+            let (_, cm, _, _) = dz(k_ref);
             for r in 0..2 {
                 check(
-                    &format!("pt {pi} H_e[{r}][{j}]"),
-                    he[(r, j)],
-                    (zp[r] - zm[r]) / (2.0 * e),
+                    &format!("pt {pi} H_e[{r}][{jc}]"),
+                    he[(r, jc)],
+                    (cp[r] - cm[r]) / (2.0 * e),
                     he.abs().max(),
                 );
             }
+            let (_, _, vp, vm) = dz(own);
             check(
-                &format!("pt {pi} Hv_e[{j}]"),
-                hv[j],
+                &format!("pt {pi} Hv_e[{jc}]"),
+                hv[jc],
                 (vp - vm) / (2.0 * e),
                 hv.abs().max(),
             );
+            let kp = own_heading(&p.est, &tilted(1.0, own), own);
+            let km = own_heading(&p.est, &tilted(-1.0, own), own);
             check(
-                &format!("pt {pi} dK/de[{j}]"),
-                gk[j],
+                &format!("pt {pi} dK/de[{jc}]"),
+                gk[jc],
                 wrap_pi(kp - km) / (2.0 * e),
                 gk[0].abs().max(gk[1].abs()),
             );

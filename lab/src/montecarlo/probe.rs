@@ -12,6 +12,7 @@ use esg_model::earth::wrap_pi;
 use nalgebra::SymmetricEigen;
 use sensors_sim::truth::TruthEpoch;
 use ssgc_service::core::estimator::{Estimator, Mode};
+use ssgc_service::core::model::roll_pitch_by_tilt;
 use ssgc_service::core::state::{StateMatrix, C_ENH, DELTA, H1, H3, K0, N};
 
 use crate::inprocess::StepView;
@@ -91,13 +92,17 @@ pub fn state_errors(est: &Estimator, truth: &TruthEpoch) -> [f64; N] {
 }
 
 /// The covariance of the vertical's (roll, pitch) error as the ESG filter takes it, rad²:
-/// the consider block's P_εε (docs/vertical.md §6) plus the white roll/pitch variance.
-pub fn tilt_covariance(est: &Estimator) -> nalgebra::Matrix2<f64> {
+/// the consider block's P_εε (docs/vertical.md §6, geographic axes) mapped to roll and pitch
+/// at the true attitude, plus the white roll/pitch variance.
+pub fn tilt_covariance(est: &Estimator, truth: &TruthEpoch) -> nalgebra::Matrix2<f64> {
     let white = est.tuning().roll_pitch_sigma.powi(2);
     let correlated = est
         .covariance()
         .consider()
-        .map_or(nalgebra::Matrix2::zeros(), |c| c.p_ee);
+        .map_or(nalgebra::Matrix2::zeros(), |c| {
+            let j = roll_pitch_by_tilt(truth.heading, truth.pitch, truth.roll);
+            j * c.p_ee * j.transpose()
+        });
     correlated + nalgebra::Matrix2::identity() * white
 }
 
@@ -203,7 +208,7 @@ impl Probe {
             wrap_pi(out.roll - truth.roll),
             wrap_pi(out.pitch - truth.pitch),
         );
-        let tilt_cov = tilt_covariance(est);
+        let tilt_cov = tilt_covariance(est, truth);
         let tilt_nees = tilt_cov
             .try_inverse()
             .map_or(f64::NAN, |inv| tilt_error.dot(&(inv * tilt_error)));

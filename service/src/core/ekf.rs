@@ -99,12 +99,12 @@ pub struct Covariance {
 }
 
 /// The Schmidt–Kalman consider block (docs/vertical.md §6; Brown & Hwang ch. 9, Groves
-/// §3.4.4): ε = (roll error, pitch error) of the vertical that the measurements are built with,
+/// §3.4.4): ε = (ε_E, ε_N), the tilt error of the vertical the measurements are built with,
 /// random constants carried in the covariance but never estimated (no gain row). P_εε follows
 /// the vertical filter's tilt covariance; P_xε is carried through prediction and update.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Consider {
-    /// P_εε, rad² (roll, pitch).
+    /// P_εε, rad² (geographic E, N).
     pub p_ee: Matrix2<f64>,
     /// P_xε, as of the last propagation or update (state units × rad).
     pub p_xe: SMatrix<f64, N, 2>,

@@ -28,7 +28,7 @@ use bus_schema::VerticalSource;
 use nalgebra::Matrix2;
 
 use crate::core::inputs::{AidingInput, EsgInput, ImuInput, VerticalSolution};
-use crate::core::vertical::model::{roll_pitch_jacobian, PSI};
+use crate::core::vertical::model::PSI;
 use crate::core::vertical::ImuVertical;
 use crate::files::ServiceConfig;
 
@@ -118,18 +118,18 @@ impl Vertical {
         }
     }
 
-    /// The covariance of the roll/pitch errors that stay correlated for hours (the tilt
-    /// block of the IMU vertical's P, accelerometer biases included, mapped to roll and pitch),
+    /// The covariance of the tilt error that stays correlated for hours, geographic axes
+    /// (ε_E, ε_N): the tilt block of the IMU vertical's P, its accelerometer biases included,
     /// rad², for the ESG filter's consider state (docs/vertical.md §6). `None` for the given
     /// vertical (white) and while leveling.
     pub fn correlated_covariance(&self) -> Option<Matrix2<f64>> {
         match self {
-            Vertical::Imu(v) if v.filter().is_leveled() => {
-                let f = v.filter();
-                let j = roll_pitch_jacobian(f.attitude());
-                let pp = f.covariance().fixed_view::<3, 3>(PSI, PSI).into_owned();
-                Some(j * pp * j.transpose())
-            }
+            Vertical::Imu(v) if v.filter().is_leveled() => Some(
+                v.filter()
+                    .covariance()
+                    .fixed_view::<2, 2>(PSI, PSI)
+                    .into_owned(),
+            ),
             _ => None,
         }
     }

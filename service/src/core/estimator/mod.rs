@@ -44,7 +44,8 @@ pub use types::{
 struct HeadingNoise {
     pickoff_var: f64,
     roll_pitch_var: f64,
-    /// ∂K/∂γ and ∂K/∂θ of the heading (through the fixed point), for the consider terms.
+    /// ∂K/∂γ and ∂K/∂θ of the heading (through the fixed point); with a consider block, ∂K/∂ε
+    /// (ε_E, ε_N) for its terms of (V10).
     roll_pitch_gradient: [f64; 2],
     /// 1 − G_K ≈ 0: no azimuth in the triad at all.
     no_azimuth: bool,
@@ -250,9 +251,10 @@ impl<M: DriftModel> Estimator<M> {
         ];
     }
 
-    /// The covariance of the roll and pitch errors of the vertical that the next steps use,
-    /// rad² (roll, pitch), when those errors are correlated in time (an IMU vertical): the
-    /// consider state ε of docs/vertical.md §6, taken at the next measurement's propagation.
+    /// The covariance of the tilt error ε = (ε_E, ε_N) of the vertical that the next steps
+    /// use (geographic axes, the believed attitude `R(ε) C^h_c`), rad², when that error is
+    /// correlated in time (an IMU vertical): the consider state of docs/vertical.md §6, taken
+    /// at the next measurement's propagation.
     /// The tuning's `roll_pitch_sigma` is then the white part only. `None` (the default, the
     /// given vertical): white errors, no consider state, the filter exactly as without it.
     pub fn set_vertical_tilt_covariance(&mut self, p: Option<Matrix2<f64>>) {

@@ -5,7 +5,8 @@
 use super::heading::HeadingSolution;
 use super::{DriftModel, Estimator, Mode, StepError, StepGeometry};
 use crate::core::model::{
-    drift_and_jacobian_in, dynamics_rows, heading_gradient, mapped_drift_in, Epoch, EpochFrames,
+    drift_and_jacobian_in, dynamics_rows, heading_gradient, mapped_drift_in, roll_pitch_by_tilt,
+    Epoch, EpochFrames,
 };
 use esg_model::gyro::propagate_spin_axis;
 use esg_model::triad::Turn;
@@ -78,6 +79,15 @@ impl<M: DriftModel> Estimator<M> {
                 mapped_drift_in(&self.model, frames, &self.filter.est, &epoch, &mapping_turn);
         }
         self.track.heading_noise = self.heading_noise_of(&h.sens);
+        if self.filter.cov.consider().is_some() {
+            // ∂K/∂ε in ε's geographic axes, at the attitude of the heading put out.
+            let j = roll_pitch_by_tilt(h.own, epoch.pitch, epoch.roll);
+            let g = &mut self.track.heading_noise.roll_pitch_gradient;
+            let rp = *g;
+            for (i, v) in g.iter_mut().enumerate() {
+                *v = rp[0] * j[(0, i)] + rp[1] * j[(1, i)];
+            }
+        }
         self.track.geometry = Some(StepGeometry {
             epoch,
             mapping_heading: h.mapping_heading,

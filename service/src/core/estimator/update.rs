@@ -122,12 +122,13 @@ impl<M: DriftModel> Estimator<M> {
                 let sig = self.noise_sigmas(position, ref_sigma);
                 let g = calibration_noise_jacobian(&self.filter.est, epoch, k_ref, &int);
                 let r = noise_covariance(&g, &sig);
+                let h_e = self.consider_jacobian(&g, k_ref, epoch);
                 self.iterated_update::<2>(
                     iterations,
                     consider,
                     up,
                     &r,
-                    &vertical_error_jacobian(&g),
+                    &h_e,
                     |est| SVector::<f64, 2>::from(calibration_measurement(est, epoch, k_ref, &int)),
                     |est| calibration_jacobian(est, epoch, k_ref, &int),
                 )
@@ -136,12 +137,15 @@ impl<M: DriftModel> Estimator<M> {
                 let sig = self.noise_sigmas(position, 0.0);
                 let g = vertical_noise_jacobian(&self.filter.est, epoch);
                 let r = noise_covariance(&g, &sig);
+                // The attitude z_v is built with, for ε's geographic axes: the last own heading.
+                let k = self.track.own_heading.or(self.aiding.coarse.map(|c| c.0));
+                let h_e = self.consider_jacobian(&g, k.unwrap_or(0.0), epoch);
                 self.iterated_update::<1>(
                     iterations,
                     consider,
                     up,
                     &r,
-                    &vertical_error_jacobian(&g),
+                    &h_e,
                     |est| SVector::<f64, 1>::new(vertical_measurement(est, epoch)),
                     |est| vertical_jacobian(est, epoch, &int),
                 )
@@ -241,6 +245,19 @@ impl<M: DriftModel> Estimator<M> {
         }
         self.filter.cov.joseph_considering(&k, &h_last, h_e, r)?;
         Ok(c)
+    }
+
+    /// ∂z/∂ε of the consider state (zero, and not computed, without one).
+    fn consider_jacobian<const D: usize>(
+        &self,
+        g: &SMatrix<f64, D, 8>,
+        heading: f64,
+        epoch: &Epoch,
+    ) -> SMatrix<f64, D, 2> {
+        if self.filter.cov.consider().is_none() {
+            return SMatrix::zeros();
+        }
+        vertical_error_jacobian(g, heading, epoch.pitch, epoch.roll)
     }
 
     fn take_aiding(&mut self, aid: &AidingInput) {

@@ -67,11 +67,35 @@ pub const NOISE_SOURCES: [&str; 8] = [
 /// 1σ of the noise sources, in `NOISE_SOURCES` order (rad).
 pub type NoiseSigmas = [f64; 8];
 
-/// ∂z/∂ε of the consider state ε = (roll error, pitch error) of the vertical
-/// (docs/vertical.md §6): the roll and pitch columns of a noise sensitivity G
-/// (`NOISE_SOURCES` 3, 4), z_v's or (z1, z2)'s.
-pub fn vertical_error_jacobian<const D: usize>(g: &SMatrix<f64, D, 8>) -> SMatrix<f64, D, 2> {
-    g.fixed_columns::<2>(3).into_owned()
+/// ∂(roll, pitch)/∂ε for a small tilt ε = (ε_E, ε_N) of the vertical, geographic axes, that
+/// makes the believed attitude `R(ε) C^h_c` (docs/vertical.md §5): (11) differentiated, rows
+/// roll, pitch.
+pub fn roll_pitch_by_tilt(heading: f64, pitch: f64, roll: f64) -> Matrix2<f64> {
+    let c = geographic_from_body(heading, pitch, roll).m;
+    let (a, b) = (-c[(2, 0)], c[(2, 2)]);
+    let den = a * a + b * b;
+    let cp = (1.0 - c[(2, 1)].powi(2)).max(1e-30).sqrt();
+    let mut j = Matrix2::zeros();
+    for i in 0..2 {
+        let dc = skew(&Vector3::ith(i, 1.0)) * c;
+        let (da, db) = (-dc[(2, 0)], dc[(2, 2)]);
+        j[(0, i)] = (b * da - a * db) / den;
+        j[(1, i)] = dc[(2, 1)] / cp;
+    }
+    j
+}
+
+/// ∂z/∂ε of the consider state ε = (ε_E, ε_N), the vertical's tilt error in geographic axes
+/// (docs/vertical.md §6), from a noise sensitivity G (z_v's or (z1, z2)'s): its roll and pitch
+/// columns (`NOISE_SOURCES` 3, 4) through [`roll_pitch_by_tilt`] at the attitude the
+/// measurement is built with.
+pub fn vertical_error_jacobian<const D: usize>(
+    g: &SMatrix<f64, D, 8>,
+    heading: f64,
+    pitch: f64,
+    roll: f64,
+) -> SMatrix<f64, D, 2> {
+    g.fixed_columns::<2>(3) * roll_pitch_by_tilt(heading, pitch, roll)
 }
 
 /// σ of latitude and longitude (rad) for a horizontal position σ in metres.

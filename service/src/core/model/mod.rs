@@ -17,7 +17,7 @@ use esg_model::frames::{
 };
 use esg_model::gyro::H2_INERTIAL;
 use esg_model::triad::{triad, FixedPoint, TriadError, TriadInputs, Turn};
-use nalgebra::{Matrix3, SMatrix, Vector3};
+use nalgebra::{Matrix2, Matrix3, SMatrix, Vector3};
 
 mod linearization;
 mod measurement;
@@ -27,8 +27,9 @@ pub use linearization::{
     heading_sensitivity_in, mapped_drift_in, HeadingSensitivity,
 };
 pub use measurement::{
-    calibration_jacobian, calibration_noise_jacobian, position_sigmas_rad, vertical_error_jacobian,
-    vertical_jacobian, vertical_noise_jacobian, NoiseSigmas, NOISE_SOURCES,
+    calibration_jacobian, calibration_noise_jacobian, position_sigmas_rad, roll_pitch_by_tilt,
+    vertical_error_jacobian, vertical_jacobian, vertical_noise_jacobian, NoiseSigmas,
+    NOISE_SOURCES,
 };
 
 /// The estimated quantities the nonlinear functions depend on.
