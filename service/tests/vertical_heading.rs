@@ -89,6 +89,9 @@ fn run(grade: ImuGrade, name: &str, seed: u64) -> Figures {
             if let Some(v) = &mut vertical {
                 v.on_aiding(&aid);
                 est.set_vertical_tilt_covariance(v.correlated_covariance());
+                if let Some((variance, tau_s)) = v.tilt_wander() {
+                    est.set_vertical_tilt_wander(variance, tau_s);
+                }
             }
         }
         let mut input = convert::esg_input(&esg_sample(&step.esg));

@@ -101,7 +101,7 @@ pub fn tilt_covariance(est: &Estimator, truth: &TruthEpoch) -> nalgebra::Matrix2
         .consider()
         .map_or(nalgebra::Matrix2::zeros(), |c| {
             let j = roll_pitch_by_tilt(truth.heading, truth.pitch, truth.roll);
-            j * c.p_ee * j.transpose()
+            j * c.tilt_covariance() * j.transpose()
         });
     correlated + nalgebra::Matrix2::identity() * white
 }

@@ -98,16 +98,37 @@ pub struct Covariance {
     consider: Option<Consider>,
 }
 
+/// Dimension of the consider state: the constant tilt (E, N) and its wander (E, N).
+pub const NC: usize = 4;
+
 /// The Schmidt–Kalman consider block (docs/vertical.md §6; Brown & Hwang ch. 9, Groves
-/// §3.4.4): ε = (ε_E, ε_N), the tilt error of the vertical the measurements are built with,
-/// random constants carried in the covariance but never estimated (no gain row). P_εε follows
-/// the vertical filter's tilt covariance; P_xε is carried through prediction and update.
+/// §3.4.4): the vertical's tilt error (ε_E, ε_N), geographic axes, = a random constant ε_c
+/// plus a first-order Gauss–Markov wander ε_w (the accelerometer instability's), both carried
+/// in the covariance but never estimated (no gain rows); ε = ε_c + ε_w enters the
+/// measurements. P_εε follows the vertical filter's tilt covariance; P_xε is carried through
+/// prediction and update.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Consider {
-    /// P_εε, rad² (geographic E, N).
-    pub p_ee: Matrix2<f64>,
+    /// P_εε over (ε_c E, N, ε_w E, N), rad².
+    pub p_ee: SMatrix<f64, NC, NC>,
     /// P_xε, as of the last propagation or update (state units × rad).
-    pub p_xe: SMatrix<f64, N, 2>,
+    pub p_xe: SMatrix<f64, N, NC>,
+}
+
+impl Consider {
+    /// The covariance of the tilt error ε = ε_c + ε_w, rad².
+    pub fn tilt_covariance(&self) -> Matrix2<f64> {
+        let e = expand(&Matrix2::identity());
+        e * self.p_ee * e.transpose()
+    }
+}
+
+/// Rows over ε (E, N) as rows over the consider state: ε = ε_c + ε_w.
+fn expand<const M: usize>(h_e: &SMatrix<f64, M, 2>) -> SMatrix<f64, M, NC> {
+    let mut out = SMatrix::<f64, M, NC>::zeros();
+    out.fixed_columns_mut::<2>(0).copy_from(h_e);
+    out.fixed_columns_mut::<2>(2).copy_from(h_e);
+    out
 }
 
 /// One transition of `f` held over `dt` applied to Φ's first rows (a, b): Φ_j = E + F dT +
@@ -164,29 +185,42 @@ impl Covariance {
         self.consider = consider;
     }
 
-    /// Takes the vertical's current ε covariance, right after a propagation: ε's new value is
-    /// the old one mapped by A = L_new L_old⁻¹ (Cholesky factors), which keeps ε a fully
-    /// correlated random constant whose covariance is the vertical's, P_xε ← P_xε Aᵀ. The first
-    /// ε (or one after a non-positive-definite P_εε) is uncorrelated with x; `None` removes
-    /// the block.
-    pub fn feed_consider(&mut self, p_ee: Option<&Matrix2<f64>>) {
-        let Some(pn) = p_ee else {
+    /// Takes the vertical's current tilt covariance `p` (E, N), right after a propagation:
+    /// the wander ε_w keeps the variance `wander_var` per axis (at most half the smaller
+    /// variance of `p`), its correlation with x decays by `rho` = exp(−Δt/τ) over the
+    /// propagation; the constant ε_c has the rest, p − wander, its new value the old one mapped
+    /// by A = L_new L_old⁻¹ (Cholesky factors): a fully correlated random constant whose
+    /// covariance follows the vertical's, P_xε_c ← P_xε_c Aᵀ. The first ε (or one after a
+    /// non-positive-definite P) is uncorrelated with x; `None` removes the block.
+    pub fn feed_consider(&mut self, p: Option<&Matrix2<f64>>, wander_var: f64, rho: f64) {
+        let Some(pn) = p else {
             self.consider = None;
             return;
         };
         let pn = (pn + pn.transpose()) * 0.5;
-        let p_xe = match (&self.consider, pn.cholesky()) {
-            (Some(c), Some(ln)) => match c.p_ee.cholesky() {
-                Some(lo) => {
-                    let lo = lo.l();
-                    let a = ln.l() * lo.try_inverse().unwrap_or_else(Matrix2::zeros);
-                    c.p_xe * a.transpose()
-                }
-                None => SMatrix::zeros(),
-            },
-            _ => SMatrix::zeros(),
-        };
-        self.consider = Some(Consider { p_ee: pn, p_xe });
+        let w = wander_var
+            .max(0.0)
+            .min(0.5 * pn[(0, 0)].min(pn[(1, 1)]).max(0.0));
+        let pc = pn - Matrix2::identity() * w;
+        let mut p_xe = SMatrix::<f64, N, NC>::zeros();
+        if let (Some(c), Some(ln)) = (&self.consider, pc.cholesky()) {
+            let pc_old = c.p_ee.fixed_view::<2, 2>(0, 0).into_owned();
+            if let Some(lo) = pc_old.cholesky() {
+                let a = ln.l() * lo.l().try_inverse().unwrap_or_else(Matrix2::zeros);
+                let xc = c.p_xe.fixed_columns::<2>(0) * a.transpose();
+                p_xe.fixed_columns_mut::<2>(0).copy_from(&xc);
+            }
+            let w_old = c.p_ee[(2, 2)];
+            if w_old > 0.0 && w > 0.0 {
+                let xw = c.p_xe.fixed_columns::<2>(2) * (rho * (w / w_old).sqrt());
+                p_xe.fixed_columns_mut::<2>(2).copy_from(&xw);
+            }
+        }
+        let mut p_ee = SMatrix::<f64, NC, NC>::zeros();
+        p_ee.fixed_view_mut::<2, 2>(0, 0).copy_from(&pc);
+        p_ee[(2, 2)] = w;
+        p_ee[(3, 3)] = w;
+        self.consider = Some(Consider { p_ee, p_xe });
     }
 
     /// P as of the last propagation or update.
@@ -368,7 +402,7 @@ impl Covariance {
         let Some(c) = &self.consider else {
             return 0.0;
         };
-        let ge = nalgebra::Vector2::new(g_e[0], g_e[1]);
+        let ge = expand(&SMatrix::<f64, 1, 2>::new(g_e[0], g_e[1])).transpose();
         let gp = self.row_through_transition(g);
         let xe = c.p_xe * ge;
         let cross: f64 = gp.iter().zip(xe.iter()).map(|(a, b)| a * b).sum();
@@ -387,6 +421,7 @@ impl Covariance {
         let Some(c) = &self.consider else {
             return self.gain(h, r);
         };
+        let h_e = &expand(h_e);
         let ch = self.p * h.transpose() + c.p_xe * h_e.transpose();
         let d = h * c.p_xe + h_e * c.p_ee;
         let s = h * ch + h_e * d.transpose() + r;
@@ -410,6 +445,7 @@ impl Covariance {
         let Some(c) = self.consider else {
             return self.joseph(k, h, r);
         };
+        let h_e = &expand(h_e);
         let ch = self.p * h.transpose() + c.p_xe * h_e.transpose();
         let d = h * c.p_xe + h_e * c.p_ee;
         let s = h * ch + h_e * d.transpose() + r;
@@ -429,14 +465,14 @@ impl Covariance {
 
     /// The augmented covariance [[P, P_xε], [P_εx, P_εε]] (tests, evaluation); P alone
     /// bordered by zeros without a consider block.
-    pub fn augmented(&self) -> SMatrix<f64, { N + 2 }, { N + 2 }> {
-        let mut a = SMatrix::<f64, { N + 2 }, { N + 2 }>::zeros();
+    pub fn augmented(&self) -> SMatrix<f64, { N + NC }, { N + NC }> {
+        let mut a = SMatrix::<f64, { N + NC }, { N + NC }>::zeros();
         a.fixed_view_mut::<N, N>(0, 0).copy_from(&self.p);
         if let Some(c) = &self.consider {
-            a.fixed_view_mut::<N, 2>(0, N).copy_from(&c.p_xe);
-            a.fixed_view_mut::<2, N>(N, 0)
+            a.fixed_view_mut::<N, NC>(0, N).copy_from(&c.p_xe);
+            a.fixed_view_mut::<NC, N>(N, 0)
                 .copy_from(&c.p_xe.transpose());
-            a.fixed_view_mut::<2, 2>(N, N).copy_from(&c.p_ee);
+            a.fixed_view_mut::<NC, NC>(N, N).copy_from(&c.p_ee);
         }
         a
     }
@@ -518,7 +554,7 @@ pub struct CovarianceState {
     pub q: [f64; N],
     /// Time the held F has run since Φ_k took it in, s (its rows are the estimator's).
     pub held_s: f64,
-    /// The consider block: P_εε (2×2) then P_xε (N×2), column-major; absent without one.
+    /// The consider block: P_εε (NC×NC) then P_xε (N×NC), column-major; absent without one.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub consider: Option<Vec<f64>>,
 }
@@ -561,10 +597,12 @@ impl Covariance {
         }
         let consider = match &state.consider {
             None => None,
-            Some(v) if v.len() == 4 + 2 * N && v.iter().all(|x| x.is_finite()) => Some(Consider {
-                p_ee: Matrix2::from_column_slice(&v[..4]),
-                p_xe: SMatrix::from_column_slice(&v[4..]),
-            }),
+            Some(v) if v.len() == NC * NC + NC * N && v.iter().all(|x| x.is_finite()) => {
+                Some(Consider {
+                    p_ee: SMatrix::from_column_slice(&v[..NC * NC]),
+                    p_xe: SMatrix::from_column_slice(&v[NC * NC..]),
+                })
+            }
             Some(_) => return None,
         };
         Some(Self {
@@ -747,9 +785,9 @@ mod tests {
         assert!(cov.is_positive_definite());
     }
 
-    type Aug = SMatrix<f64, { N + 2 }, { N + 2 }>;
+    type Aug = SMatrix<f64, { N + NC }, { N + NC }>;
 
-    /// A covariance with a correlated consider block: a dense SPD 22 × 22 P_a.
+    /// A covariance with a correlated consider block: a dense SPD P_a.
     fn considered() -> Covariance {
         let noise = ProcessNoise {
             spin_axis: 1e-12,
@@ -770,8 +808,8 @@ mod tests {
         let a = l * l.transpose();
         cov.set_matrix(a.fixed_view::<N, N>(0, 0).into_owned());
         cov.set_consider(Some(Consider {
-            p_ee: a.fixed_view::<2, 2>(N, N).into_owned(),
-            p_xe: a.fixed_view::<N, 2>(0, N).into_owned(),
+            p_ee: a.fixed_view::<NC, NC>(N, N).into_owned(),
+            p_xe: a.fixed_view::<N, NC>(0, N).into_owned(),
         }));
         cov
     }
@@ -783,13 +821,15 @@ mod tests {
         let h = SMatrix::<f64, 2, N>::from_fn(|r, c| ((r + 1) as f64 * c as f64 * 0.3).sin());
         let he = SMatrix::<f64, 2, 2>::new(0.7, -0.2, 0.1, 0.9);
         let r = SMatrix::<f64, 2, 2>::new(0.1, 0.01, 0.01, 0.2);
-        let mut ha = SMatrix::<f64, 2, { N + 2 }>::zeros();
+        let mut ha = SMatrix::<f64, 2, { N + NC }>::zeros();
         ha.fixed_view_mut::<2, N>(0, 0).copy_from(&h);
+        // ε = ε_c + ε_w: both enter with ∂z/∂ε.
         ha.fixed_view_mut::<2, 2>(0, N).copy_from(&he);
+        ha.fixed_view_mut::<2, 2>(0, N + 2).copy_from(&he);
         // Textbook: K_a = P_a H_aᵀ S⁻¹ with ε's rows zeroed; P_a ← M P_a Mᵀ + K_a R K_aᵀ.
         let s = ha * pa * ha.transpose() + r;
         let mut ka = pa * ha.transpose() * s.try_inverse().unwrap();
-        ka.fixed_rows_mut::<2>(N).fill(0.0);
+        ka.fixed_rows_mut::<NC>(N).fill(0.0);
         let m = Aug::identity() - ka * ha;
         let want = m * pa * m.transpose() + ka * r * ka.transpose();
         let (k, s_got) = cov.gain_considering(&h, &he, &r).unwrap();
@@ -802,12 +842,14 @@ mod tests {
             "{}",
             (got - want).abs().max()
         );
-        assert_eq!(got.fixed_view::<2, 2>(N, N), pa.fixed_view::<2, 2>(N, N));
+        assert_eq!(
+            got.fixed_view::<NC, NC>(N, N),
+            pa.fixed_view::<NC, NC>(N, N)
+        );
         assert!(got.cholesky().is_some());
-        // Without ε's rows of the gain, P_εε is unchanged and the gain differs from the
-        // estimating filter's: the considered ε is not estimated.
+        // The estimating filter would update ε: the considered one is not.
         let full = pa * ha.transpose() * s.try_inverse().unwrap();
-        assert!(full.fixed_rows::<2>(N).abs().max() > 1e-3);
+        assert!(full.fixed_rows::<NC>(N).abs().max() > 1e-3);
     }
 
     #[test]
@@ -826,30 +868,50 @@ mod tests {
         let mut phi = Aug::identity();
         phi.fixed_view_mut::<N, N>(0, 0).copy_from(&cov.phi());
         let pxe_want = (phi * pa * phi.transpose())
-            .fixed_view::<N, 2>(0, N)
+            .fixed_view::<N, NC>(0, N)
             .into_owned();
         cov.propagate();
         let c = *cov.consider().unwrap();
         assert!((c.p_xe - pxe_want).abs().max() < 1e-12);
-        // A new P_εε: ε is mapped by L_new L_old⁻¹, P_a stays SPD and P_εε is the new one.
+        // A new tilt covariance: ε_c mapped by L_new L_old⁻¹, ε_w's correlation decayed by ρ;
+        // P_a stays SPD and the tilt covariance is the one handed in.
+        cov.set_consider(Some(Consider {
+            p_ee: {
+                let mut m = c.p_ee;
+                m.fixed_view_mut::<2, 2>(0, 2).fill(0.0);
+                m.fixed_view_mut::<2, 2>(2, 0).fill(0.0);
+                m[(2, 3)] = 0.0;
+                m[(3, 2)] = 0.0;
+                m[(3, 3)] = m[(2, 2)];
+                m
+            },
+            p_xe: c.p_xe * 0.1,
+        }));
+        let c = *cov.consider().unwrap();
         let pn = Matrix2::new(0.09, 0.01, 0.01, 0.04);
-        cov.feed_consider(Some(&pn));
+        let w = 0.01;
+        cov.feed_consider(Some(&pn), w, 0.5);
         let a = cov.augmented();
-        assert_eq!(a.fixed_view::<2, 2>(N, N), pn);
+        let got = cov.consider().unwrap();
+        assert!((got.tilt_covariance() - pn).abs().max() < 1e-15);
         assert!(a.cholesky().is_some());
-        let lo = c.p_ee.cholesky().unwrap().l();
-        let ln = pn.cholesky().unwrap().l();
+        let lo = c
+            .p_ee
+            .fixed_view::<2, 2>(0, 0)
+            .into_owned()
+            .cholesky()
+            .unwrap()
+            .l();
+        let ln = (pn - Matrix2::identity() * w).cholesky().unwrap().l();
         let am = ln * lo.try_inverse().unwrap();
-        assert!(
-            (cov.consider().unwrap().p_xe - c.p_xe * am.transpose())
-                .abs()
-                .max()
-                < 1e-15
-        );
+        let xc = c.p_xe.fixed_columns::<2>(0) * am.transpose();
+        assert!((got.p_xe.fixed_columns::<2>(0) - xc).abs().max() < 1e-15);
+        let xw = c.p_xe.fixed_columns::<2>(2) * (0.5 * (w / c.p_ee[(2, 2)]).sqrt());
+        assert!((got.p_xe.fixed_columns::<2>(2) - xw).abs().max() < 1e-15);
         // Zero (not positive definite): ε no longer correlated with x; None: no block.
-        cov.feed_consider(Some(&Matrix2::zeros()));
-        assert_eq!(cov.consider().unwrap().p_xe, SMatrix::<f64, N, 2>::zeros());
-        cov.feed_consider(None);
+        cov.feed_consider(Some(&Matrix2::zeros()), w, 0.5);
+        assert_eq!(cov.consider().unwrap().p_xe, SMatrix::<f64, N, NC>::zeros());
+        cov.feed_consider(None, w, 0.5);
         assert!(cov.consider().is_none());
     }
 
@@ -858,10 +920,12 @@ mod tests {
         let cov = considered();
         let g = StateRow::from_fn(|_, c| (c as f64 * 0.4).cos());
         let ge = [0.3, -1.2];
-        let mut ga = SMatrix::<f64, 1, { N + 2 }>::zeros();
+        let mut ga = SMatrix::<f64, 1, { N + NC }>::zeros();
         ga.fixed_view_mut::<1, N>(0, 0).copy_from(&g);
-        ga[N] = ge[0];
-        ga[N + 1] = ge[1];
+        for k in [0, 2] {
+            ga[N + k] = ge[0];
+            ga[N + k + 1] = ge[1];
+        }
         let want = (ga * cov.augmented() * ga.transpose())[0];
         let got = cov.output_variance(&g) + cov.consider_variance(&g, &ge);
         assert!((got - want).abs() < 1e-12 * want);

@@ -735,6 +735,9 @@ impl<W: Stopwatch> Pipeline<W> {
                 // The consider state's covariance, for the update this aiding brings.
                 let tilt = self.vertical.correlated_covariance();
                 self.est.set_vertical_tilt_covariance(tilt);
+                if let Some((variance, tau_s)) = self.vertical.tilt_wander() {
+                    self.est.set_vertical_tilt_wander(variance, tau_s);
+                }
             }
             self.est.aiding(&aid);
             self.aiding_in_core = true;

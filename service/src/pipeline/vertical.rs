@@ -31,6 +31,7 @@ use crate::core::inputs::{AidingInput, EsgInput, ImuInput, VerticalSolution};
 use crate::core::vertical::model::PSI;
 use crate::core::vertical::ImuVertical;
 use crate::files::ServiceConfig;
+use esg_model::earth::G0;
 
 /// The vertical of the working steps.
 #[derive(Debug, Clone)]
@@ -131,6 +132,18 @@ impl Vertical {
                     .into_owned(),
             ),
             _ => None,
+        }
+    }
+
+    /// The wander of the tilt error (the accelerometer instability, b1/g): variance per axis,
+    /// rad², and time constant, s; `None` for the given vertical.
+    pub fn tilt_wander(&self) -> Option<(f64, f64)> {
+        match self {
+            Vertical::Imu(v) => {
+                let e = &v.filter().config().errors;
+                Some(((e.accel_instability / G0).powi(2), e.accel_tau_s))
+            }
+            Vertical::Given { .. } => None,
         }
     }
 

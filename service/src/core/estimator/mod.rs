@@ -73,6 +73,8 @@ struct FilterState {
     /// The vertical's roll/pitch error covariance handed in, rad², taken into the consider
     /// block at the next propagation (`None`: a white vertical, no consider block).
     vertical_tilt: Option<Matrix2<f64>>,
+    /// The wander part of that error: variance per axis, rad², and time constant, s.
+    vertical_wander: (f64, f64),
 }
 
 /// The time base of the steps.
@@ -202,6 +204,7 @@ impl<M: DriftModel> Estimator<M> {
                 int: Dcm::identity(),
                 omega: Vec3::zeros(),
                 vertical_tilt: None,
+                vertical_wander: (0.0, f64::INFINITY),
             },
             clock: StepClock {
                 last_t_ns: None,
@@ -259,6 +262,15 @@ impl<M: DriftModel> Estimator<M> {
     /// given vertical): white errors, no consider state, the filter exactly as without it.
     pub fn set_vertical_tilt_covariance(&mut self, p: Option<Matrix2<f64>>) {
         self.filter.vertical_tilt = p.filter(|m| m.iter().all(|v| v.is_finite()));
+    }
+
+    /// The part of that tilt error that wanders (a first-order Gauss–Markov process: the
+    /// vertical's accelerometer instability), variance per axis rad² and time constant s;
+    /// the rest is a random constant. Default none (0, ∞).
+    pub fn set_vertical_tilt_wander(&mut self, variance: f64, tau_s: f64) {
+        if variance.is_finite() && variance >= 0.0 && tau_s > 0.0 {
+            self.filter.vertical_wander = (variance, tau_s);
+        }
     }
 
     /// The tuning in force.

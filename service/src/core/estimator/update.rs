@@ -58,11 +58,15 @@ impl<M: DriftModel> Estimator<M> {
             reset_now = true;
         }
         if measurement_due {
+            let dt = self.filter.cov.since_propagation_s();
             self.filter.cov.propagate();
             if self.filter.vertical_tilt.is_some() || self.filter.cov.consider().is_some() {
-                self.filter
-                    .cov
-                    .feed_consider(self.filter.vertical_tilt.as_ref());
+                let (wander, tau) = self.filter.vertical_wander;
+                self.filter.cov.feed_consider(
+                    self.filter.vertical_tilt.as_ref(),
+                    wander,
+                    (-dt / tau).exp(),
+                );
             }
             self.measurement_update(epoch, position);
         }
