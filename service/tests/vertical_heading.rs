@@ -1,8 +1,8 @@
 //! The heading through the IMU vertical (docs/vertical.md §5–§7): the paper's correction
 //! scenario (moored, 59.93° N, coarse start 100′ off) with `[imu] grade = "fog"` or `"mems"`,
 //! the IMU 5 m up the mast, the core driven as the service drives it (payloads → conversions),
-//! roll and pitch from [`ImuVertical`], the ESG filter's roll/pitch σ from the vertical's
-//! white part and its consider state from the vertical's tilt covariance (docs/vertical.md §6;
+//! roll and pitch from [`ImuVertical`], the ESG filter's roll/pitch σ from the vertical's σ
+//! and its consider state from the vertical's tilt covariance (docs/vertical.md §6;
 //! the augmented covariance positive definite at every update), the triad heading fed back to
 //! the vertical's azimuth. The truth is read only to score.
 //! `VERT_HOURS` sets the run's length (default 8 h; scores over the last 40 %), `VERT_SEEDS`
@@ -100,7 +100,7 @@ fn run(grade: ImuGrade, name: &str, seed: u64) -> Figures {
             let s = v.solution(&input, true);
             input.roll = s.roll;
             input.pitch = s.pitch;
-            let sigma = v.white_sigma().unwrap_or(s.sigma_roll.max(s.sigma_pitch));
+            let sigma = s.sigma_roll.max(s.sigma_pitch);
             if (sigma / sigma_in_force - 1.0).abs() > 0.01 {
                 sigma_in_force = sigma;
                 est.set_tuning(FilterTuning {

@@ -91,19 +91,18 @@ pub fn state_errors(est: &Estimator, truth: &TruthEpoch) -> [f64; N] {
     x
 }
 
-/// The covariance of the vertical's (roll, pitch) error as the ESG filter takes it, rad²:
-/// the consider block's P_εε (docs/vertical.md §6, geographic axes) mapped to roll and pitch
-/// at the true attitude, plus the white roll/pitch variance.
+/// The covariance of the vertical's (roll, pitch) error, rad²: with an IMU vertical its tilt
+/// covariance as the ESG filter's consider block holds it (docs/vertical.md §6, geographic
+/// axes) mapped to roll and pitch at the true attitude; with the given vertical the white
+/// roll/pitch variance of R.
 pub fn tilt_covariance(est: &Estimator, truth: &TruthEpoch) -> nalgebra::Matrix2<f64> {
-    let white = est.tuning().roll_pitch_sigma.powi(2);
-    let correlated = est
-        .covariance()
-        .consider()
-        .map_or(nalgebra::Matrix2::zeros(), |c| {
+    match est.covariance().consider() {
+        Some(c) => {
             let j = roll_pitch_by_tilt(truth.heading, truth.pitch, truth.roll);
             j * c.tilt_covariance() * j.transpose()
-        });
-    correlated + nalgebra::Matrix2::identity() * white
+        }
+        None => nalgebra::Matrix2::identity() * est.tuning().roll_pitch_sigma.powi(2),
+    }
 }
 
 /// One epoch of the grid.
@@ -121,8 +120,7 @@ pub struct EpochSample {
     pub sigmas: [f64; N],
     /// NEES of the state.
     pub nees: Nees,
-    /// NEES of the vertical's (roll, pitch) error (2 dof) under the tilt covariance the ESG
-    /// filter takes (its consider block's P_εε plus the white roll/pitch variance).
+    /// NEES of the vertical's (roll, pitch) error (2 dof) under [`tilt_covariance`].
     pub tilt_nees: f64,
 }
 

@@ -702,15 +702,12 @@ impl<W: Stopwatch> Pipeline<W> {
         }
     }
 
-    /// The ESG filter's roll/pitch σ (its R of the vertical) follows the IMU vertical: its
-    /// white part once leveled (the correlated rest is the consider state, handed at each
-    /// aiding), its larger σ while leveling; changed when it moves by more than 1 %
-    /// (docs/vertical.md §6, §9).
+    /// The ESG filter's roll/pitch σ (its R of the vertical) follows the IMU vertical's larger
+    /// σ, changed when it moves by more than 1 % (docs/vertical.md §6, §9): the white
+    /// equivalent at the measurement rate of the part correlated over the leveling loop's time
+    /// constant; the part constant for hours is the consider state, handed at each aiding.
     fn follow_vertical_sigma(&mut self, vertical: &VerticalSolution) {
-        let sigma = self
-            .vertical
-            .white_sigma()
-            .unwrap_or(vertical.sigma_roll.max(vertical.sigma_pitch));
+        let sigma = vertical.sigma_roll.max(vertical.sigma_pitch);
         let in_force = self.est.tuning().roll_pitch_sigma;
         if sigma.is_finite() && sigma > 0.0 && (sigma / in_force - 1.0).abs() > 0.01 {
             self.est.set_tuning(FilterTuning {

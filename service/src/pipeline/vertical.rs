@@ -106,19 +106,6 @@ impl Vertical {
         }
     }
 
-    /// The white part of the roll/pitch error, 1σ rad, once the IMU vertical has leveled:
-    /// its unmodelled periodic tilt (the rest is the correlated part,
-    /// [`Vertical::correlated_covariance`]). `None` for the given vertical and while leveling.
-    #[inline]
-    pub fn white_sigma(&self) -> Option<f64> {
-        match self {
-            Vertical::Imu(v) if v.filter().is_leveled() => {
-                Some(v.filter().config().periodic_tilt_sigma())
-            }
-            _ => None,
-        }
-    }
-
     /// The covariance of the tilt error that stays correlated for hours, geographic axes
     /// (ε_E, ε_N): the tilt block of the IMU vertical's P, its accelerometer biases included,
     /// rad², for the ESG filter's consider state (docs/vertical.md §6). `None` for the given
