@@ -555,7 +555,7 @@ pub struct CovarianceState {
     /// Time the held F has run since Φ_k took it in, s (its rows are the estimator's).
     pub held_s: f64,
     /// The consider block: P_εε (NC×NC) then P_xε (N×NC), column-major; absent without one.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default)]
     pub consider: Option<Vec<f64>>,
 }
 

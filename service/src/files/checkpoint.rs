@@ -31,7 +31,8 @@ pub const MAGIC: [u8; 8] = *b"SSGCCKPT";
 /// The format version this build writes and reads.
 /// 2: the degraded-heading and lockout-recovery state (mean heading, gated run).
 /// 3: the interval the held F has run (`CovarianceState::held_s`).
-pub const CHECKPOINT_VERSION: u32 = 3;
+/// 4: the consider block of the vertical's tilt (`CovarianceState::consider`).
+pub const CHECKPOINT_VERSION: u32 = 4;
 /// Magic, version, length, CRC.
 const HEADER_LEN: usize = 8 + 4 + 8 + 4;
 /// Largest payload accepted (a state is about 5 kB).
