@@ -128,16 +128,16 @@ fn judge(name: &str, sense: Sense, was: f64, now: f64) -> Option<String> {
 
 #[test]
 fn accuracy_stays_at_the_baseline() {
-    // The IMU vertical's case keeps the heading's figures only: its ESG states are not yet
-    // consistent (the vertical's constant tilt error is bounded in R, not considered;
-    // docs/vertical.md §10), and a baseline must not enshrine that.
+    // The IMU vertical's case has the state figures too since the consider state of the
+    // vertical's tilt (docs/vertical.md §6): full-state NEES/dof 1.4, informed 2.5 (from 146
+    // and 499), not yet in their bands (docs/filter-tuning.md); they guard against a return.
     let scenarios = [
         ("correction_6h", "scenarios/mc-6h-correction.toml", false),
         ("calibration_6h", "scenarios/mc-6h-calibration.toml", false),
         (
             "correction_6h_fog",
             "scenarios/mc-6h-correction-fog.toml",
-            true,
+            false,
         ),
     ];
     let mut measured = serde_json::Map::new();
