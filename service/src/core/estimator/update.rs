@@ -131,8 +131,7 @@ impl<M: DriftModel> Estimator<M> {
                     iterations,
                     consider,
                     up,
-                    &r,
-                    &h_e,
+                    (&r, &h_e),
                     |est| SVector::<f64, 2>::from(calibration_measurement(est, epoch, k_ref, &int)),
                     |est| calibration_jacobian(est, epoch, k_ref, &int),
                 )
@@ -148,8 +147,7 @@ impl<M: DriftModel> Estimator<M> {
                     iterations,
                     consider,
                     up,
-                    &r,
-                    &h_e,
+                    (&r, &h_e),
                     |est| SVector::<f64, 1>::new(vertical_measurement(est, epoch)),
                     |est| vertical_jacobian(est, epoch, &int),
                 )
@@ -202,8 +200,7 @@ impl<M: DriftModel> Estimator<M> {
         iterations: u32,
         consider: bool,
         up: Option<Vector3<f64>>,
-        r: &SMatrix<f64, D, D>,
-        h_e: &SMatrix<f64, D, 2>,
+        (r, h_e): (&SMatrix<f64, D, D>, &SMatrix<f64, D, 2>),
         z: impl Fn(&Estimate) -> SVector<f64, D>,
         h: impl Fn(&Estimate) -> SMatrix<f64, D, N>,
     ) -> Result<StateVector, UpdateError> {
