@@ -12,6 +12,7 @@ use esg_model::earth::wrap_pi;
 use nalgebra::SymmetricEigen;
 use sensors_sim::truth::TruthEpoch;
 use ssgc_service::core::estimator::{Estimator, Mode};
+use ssgc_service::core::model::roll_pitch_by_tilt;
 use ssgc_service::core::state::{StateMatrix, C_ENH, DELTA, H1, H3, K0, N};
 
 use crate::inprocess::StepView;
@@ -90,6 +91,20 @@ pub fn state_errors(est: &Estimator, truth: &TruthEpoch) -> [f64; N] {
     x
 }
 
+/// The covariance of the vertical's (roll, pitch) error, rad²: with an IMU vertical its tilt
+/// covariance as the ESG filter's consider block holds it (docs/vertical.md §6, geographic
+/// axes) mapped to roll and pitch at the true attitude; with the given vertical the white
+/// roll/pitch variance of R.
+pub fn tilt_covariance(est: &Estimator, truth: &TruthEpoch) -> nalgebra::Matrix2<f64> {
+    match est.covariance().consider() {
+        Some(c) => {
+            let j = roll_pitch_by_tilt(truth.heading, truth.pitch, truth.roll);
+            j * c.tilt_covariance() * j.transpose()
+        }
+        None => nalgebra::Matrix2::identity() * est.tuning().roll_pitch_sigma.powi(2),
+    }
+}
+
 /// One epoch of the grid.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EpochSample {
@@ -105,6 +120,8 @@ pub struct EpochSample {
     pub sigmas: [f64; N],
     /// NEES of the state.
     pub nees: Nees,
+    /// NEES of the vertical's (roll, pitch) error (2 dof) under [`tilt_covariance`].
+    pub tilt_nees: f64,
 }
 
 /// What a run keeps.
@@ -120,6 +137,8 @@ pub struct RunRecord {
     pub heading_inside: u64,
     /// Of those, with |state error| ≤ 3σ, per state.
     pub state_inside: [u64; N],
+    /// Of those, with |roll error| and |pitch error| ≤ 3σ (counted per axis).
+    pub tilt_inside: u64,
     /// Σ heading error² over the counted instants, rad².
     pub heading_sq_sum: f64,
     /// Σ heading error² and count over the last 40 % of the run (steady state).
@@ -156,6 +175,7 @@ impl Probe {
                 counted: 0,
                 heading_inside: 0,
                 state_inside: [0; N],
+                tilt_inside: 0,
                 heading_sq_sum: 0.0,
                 steady_sq_sum: 0.0,
                 steady_counted: 0,
@@ -182,6 +202,14 @@ impl Probe {
         let heading_error = wrap_pi(out.heading - truth.heading);
         let errors = state_errors(est, truth);
         let sigmas: [f64; N] = est.covariance().sigmas().into();
+        let tilt_error = nalgebra::Vector2::new(
+            wrap_pi(out.roll - truth.roll),
+            wrap_pi(out.pitch - truth.pitch),
+        );
+        let tilt_cov = tilt_covariance(est, truth);
+        let tilt_nees = tilt_cov
+            .try_inverse()
+            .map_or(f64::NAN, |inv| tilt_error.dot(&(inv * tilt_error)));
         let r = &mut self.record;
         r.final_heading_error = heading_error;
         r.updates = est.counters().updates;
@@ -192,6 +220,9 @@ impl Probe {
             r.heading_sq_sum += heading_error * heading_error;
             for i in 0..N {
                 r.state_inside[i] += u64::from(errors[i].abs() <= 3.0 * sigmas[i]);
+            }
+            for i in 0..2 {
+                r.tilt_inside += u64::from(tilt_error[i].abs() <= 3.0 * tilt_cov[(i, i)].sqrt());
             }
         }
         if v.t_s >= self.steady_from_s {
@@ -208,6 +239,7 @@ impl Probe {
                 errors,
                 sigmas,
                 nees: nees(&errors, est.covariance().matrix(), &prior),
+                tilt_nees,
             });
         }
     }

@@ -716,7 +716,9 @@ impl<W: Stopwatch> Pipeline<W> {
     }
 
     /// The ESG filter's roll/pitch σ (its R of the vertical) follows the IMU vertical's larger
-    /// σ, changed when it moves by more than 1 % (docs/vertical.md §6, §9).
+    /// σ, changed when it moves by more than 1 % (docs/vertical.md §6, §9): the white
+    /// equivalent at the measurement rate of the part correlated over the leveling loop's time
+    /// constant; the part constant for hours is the consider state, handed at each aiding.
     fn follow_vertical_sigma(&mut self, vertical: &VerticalSolution) {
         let sigma = vertical.sigma_roll.max(vertical.sigma_pitch);
         let in_force = self.est.tuning().roll_pitch_sigma;
@@ -739,6 +741,14 @@ impl<W: Stopwatch> Pipeline<W> {
     ) -> (Result<StepOutput<SigmaDeferred>, StepError>, f64, bool) {
         while let Some(aid) = self.aiding.pop_due(s.t_ns) {
             self.vertical.on_aiding(&aid);
+            if matches!(self.vertical, Vertical::Imu(_)) {
+                // The consider state's covariance, for the update this aiding brings.
+                let tilt = self.vertical.correlated_covariance();
+                self.est.set_vertical_tilt_covariance(tilt);
+                if let Some((variance, tau_s)) = self.vertical.tilt_wander() {
+                    self.est.set_vertical_tilt_wander(variance, tau_s);
+                }
+            }
             self.est.aiding(&aid);
             self.aiding_in_core = true;
         }

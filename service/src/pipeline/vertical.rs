@@ -25,10 +25,13 @@
 //! ```
 
 use bus_schema::VerticalSource;
+use nalgebra::Matrix2;
 
 use crate::core::inputs::{AidingInput, EsgInput, ImuInput, VerticalSolution};
+use crate::core::vertical::model::PSI;
 use crate::core::vertical::ImuVertical;
 use crate::files::ServiceConfig;
+use esg_model::earth::G0;
 
 /// The vertical of the working steps.
 #[derive(Debug, Clone)]
@@ -100,6 +103,34 @@ impl Vertical {
             }
             // A step without its IMU sample keeps the filter's last attitude.
             Vertical::Imu(v) => v.solution(esg),
+        }
+    }
+
+    /// The covariance of the tilt error that stays correlated for hours, geographic axes
+    /// (ε_E, ε_N): the tilt block of the IMU vertical's P, its accelerometer biases included,
+    /// rad², for the ESG filter's consider state (docs/vertical.md §6). `None` for the given
+    /// vertical (white) and while leveling.
+    pub fn correlated_covariance(&self) -> Option<Matrix2<f64>> {
+        match self {
+            Vertical::Imu(v) if v.filter().is_leveled() => Some(
+                v.filter()
+                    .covariance()
+                    .fixed_view::<2, 2>(PSI, PSI)
+                    .into_owned(),
+            ),
+            _ => None,
+        }
+    }
+
+    /// The wander of the tilt error (the accelerometer instability, b1/g): variance per axis,
+    /// rad², and time constant, s; `None` for the given vertical.
+    pub fn tilt_wander(&self) -> Option<(f64, f64)> {
+        match self {
+            Vertical::Imu(v) => {
+                let e = &v.filter().config().errors;
+                Some(((e.accel_instability / G0).powi(2), e.accel_tau_s))
+            }
+            Vertical::Given { .. } => None,
         }
     }
 

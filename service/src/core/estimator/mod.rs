@@ -21,6 +21,7 @@ use crate::core::state::{C_ENH, DELTA, K0, N};
 use esg_model::drift_model::{DriftModel, HarmonicDriftModel, N_COEFFS};
 use esg_model::frames::{Dcm, Inertial, QuasiInertial, Vec3};
 use esg_model::triad::{TriadError, MAX_LATITUDE};
+use nalgebra::Matrix2;
 
 mod export;
 mod heading;
@@ -43,6 +44,9 @@ pub use types::{
 struct HeadingNoise {
     pickoff_var: f64,
     roll_pitch_var: f64,
+    /// ∂K/∂γ and ∂K/∂θ of the heading (through the fixed point); with a consider block, ∂K/∂ε
+    /// (ε_E, ε_N) for its terms of (V10).
+    roll_pitch_gradient: [f64; 2],
     /// 1 − G_K ≈ 0: no azimuth in the triad at all.
     no_azimuth: bool,
 }
@@ -66,6 +70,11 @@ struct FilterState {
     int: Dcm<QuasiInertial, Inertial>,
     /// ω^i of the last step, rad/s.
     omega: Vec3<Inertial>,
+    /// The vertical's roll/pitch error covariance handed in, rad², taken into the consider
+    /// block at the next propagation (`None`: a white vertical, no consider block).
+    vertical_tilt: Option<Matrix2<f64>>,
+    /// The wander part of that error: variance per axis, rad², and time constant, s.
+    vertical_wander: (f64, f64),
 }
 
 /// The time base of the steps.
@@ -199,6 +208,8 @@ impl<M: DriftModel> Estimator<M> {
                 cov: Covariance::from_sigmas(&[0.0; N], &tuning.process),
                 int: Dcm::identity(),
                 omega: Vec3::zeros(),
+                vertical_tilt: None,
+                vertical_wander: (0.0, f64::INFINITY),
             },
             clock: StepClock {
                 last_t_ns: None,
@@ -248,6 +259,25 @@ impl<M: DriftModel> Estimator<M> {
             chi2_threshold(1, tuning.gate_probability),
             chi2_threshold(2, tuning.gate_probability),
         ];
+    }
+
+    /// The covariance of the tilt error ε = (ε_E, ε_N) of the vertical that the next steps
+    /// use (geographic axes, the believed attitude `R(ε) C^h_c`), rad², when that error is
+    /// correlated in time (an IMU vertical): the consider state of docs/vertical.md §6, taken
+    /// at the next measurement's propagation.
+    /// The tuning's `roll_pitch_sigma` is then the white part only. `None` (the default, the
+    /// given vertical): white errors, no consider state, the filter exactly as without it.
+    pub fn set_vertical_tilt_covariance(&mut self, p: Option<Matrix2<f64>>) {
+        self.filter.vertical_tilt = p.filter(|m| m.iter().all(|v| v.is_finite()));
+    }
+
+    /// The part of that tilt error that wanders (a first-order Gauss–Markov process: the
+    /// vertical's accelerometer instability), variance per axis rad² and time constant s;
+    /// the rest is a random constant. Default none (0, ∞).
+    pub fn set_vertical_tilt_wander(&mut self, variance: f64, tau_s: f64) {
+        if variance.is_finite() && variance >= 0.0 && tau_s > 0.0 {
+            self.filter.vertical_wander = (variance, tau_s);
+        }
     }
 
     /// The tuning in force.
