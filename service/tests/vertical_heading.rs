@@ -112,8 +112,12 @@ fn run(grade: ImuGrade, name: &str, seed: u64) -> Figures {
         }
         let Ok(out) = est.step(&input) else { continue };
         if let Some(v) = &mut vertical {
-            if !out.degraded {
-                v.on_heading(out.heading, out.heading_sigma);
+            // As the pipeline: only a well-conditioned triad aids the IMU's heading.
+            if !out.degraded && est.heading_mappable() {
+                let sigma_state = est
+                    .heading_state_variance()
+                    .map_or(out.heading_sigma, f64::sqrt);
+                v.on_heading(out.heading, out.heading_sigma, sigma_state);
             }
         }
         if !step.is_measurement() {
