@@ -7,8 +7,11 @@
 //! few arcminutes (its velocity updates in the turn may lower it a little: the turn makes the
 //! azimuth observable). The truth is read only to score.
 
+mod normal;
+
 use esg_model::earth::{wrap_pi, ARCMIN};
 use esg_model::frames::Vec3;
+use normal::Normal;
 use sensors_sim::scenario::Scenario;
 use sensors_sim::simulator::Simulator;
 use ssgc_service::core::inputs::{GroundVelocity, ImuInput};
@@ -61,24 +64,6 @@ lever_arm_m = [0, 0, 5]
 "#
     );
     Scenario::from_toml_str(&text).unwrap()
-}
-
-/// Gaussian draws (SplitMix64, Box–Muller).
-struct Normal(u64);
-
-impl Normal {
-    fn uniform(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn draw(&mut self) -> f64 {
-        let u1 = self.uniform().max(1e-300);
-        let u2 = self.uniform();
-        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
-    }
 }
 
 /// (max |error|/σ over the unaided minutes while σ ≤ [`CARRIED_SIGMA_LIMIT`] (where the service

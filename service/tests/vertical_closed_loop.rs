@@ -8,8 +8,11 @@
 //! Diagnosis: `VERT_SEED=n` runs one seed, `VERT_EXTRA="key = v;…"` adds `[imu]` keys,
 //! `VERT_TRACE=1` prints the error and σ every 5 min.
 
+mod normal;
+
 use esg_model::earth::{wrap_pi, ARCSEC};
 use esg_model::frames::Vec3;
+use normal::Normal;
 use sensors_sim::scenario::Scenario;
 use sensors_sim::simulator::Simulator;
 use ssgc_service::core::inputs::{GroundVelocity, ImuInput};
@@ -59,24 +62,6 @@ lever_arm_m = [0, 0, 5]
             .replace(';', "\n")
     );
     Scenario::from_toml_str(&text).unwrap()
-}
-
-/// Gaussian draws for the velocity aid's noise (SplitMix64, Box–Muller).
-struct Normal(u64);
-
-impl Normal {
-    fn uniform(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn draw(&mut self) -> f64 {
-        let u1 = self.uniform().max(1e-300);
-        let u2 = self.uniform();
-        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
-    }
 }
 
 #[derive(Debug, Default)]
