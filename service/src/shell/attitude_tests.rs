@@ -1,12 +1,11 @@
 //! Without a subscriber on `ssgc/attitude` a batch publishes only its last attitude, with the
 //! heading σ the step gave: the same value a subscriber of every attitude receives last.
 
-use bus_schema::{ports, wrap_two_pi, AidingSample, AttitudeSolution, EsgSample};
-use esg_model::earth::wrap_pi;
+use bus_schema::{ports, AidingSample, AttitudeSolution, EsgSample};
 use iceoryx2::config::Config;
 use iceoryx2::prelude::*;
+use sensors_sim::payloads;
 use sensors_sim::scenario::Scenario;
-use sensors_sim::sensors::HeadingKind;
 use sensors_sim::simulator::Simulator;
 
 use crate::core::estimator::{Prior, StartMode};
@@ -55,39 +54,16 @@ fn one_batch(tag: &str, early: bool) -> Vec<AttitudeSolution> {
         .enumerate()
     {
         let k = k as u64;
-        if let Some(a) = step.aiding {
-            let flags = AidingSample::POSITION_VALID
-                | match a.heading_kind {
-                    HeadingKind::Coarse => AidingSample::COARSE_HEADING_VALID,
-                    HeadingKind::Reference => AidingSample::REF_HEADING_VALID,
-                    HeadingKind::Unavailable => 0,
-                };
+        if let Some(a) = &step.aiding {
             let sample = AidingSample {
                 seq: k / 100,
-                t_ns: a.t_ns,
-                lat_rad: a.lat,
-                lon_rad: wrap_pi(a.lon),
-                height_m: a.height,
-                position_sigma_m: a.position_sigma_m,
-                ref_heading_rad: wrap_two_pi(a.heading),
-                ref_heading_sigma_rad: a.heading_sigma,
-                flags,
-                ..AidingSample::default()
+                ..payloads::aiding_sample(a)
             };
             aiding_out.send_copy(sample).unwrap();
         }
-        let e = step.esg;
         let sample = EsgSample {
             seq: k,
-            t_ns: e.t_ns,
-            h1_pickoff: e.h1_pickoff.to_array(),
-            case_angle_rad: wrap_two_pi(e.case_angle),
-            mount_azimuth_rad: wrap_two_pi(e.mount_azimuth),
-            mount_tilt_rad: e.mount_tilt,
-            roll_rad: wrap_pi(e.roll),
-            pitch_rad: e.pitch,
-            specific_force_mps2: e.specific_force.to_array(),
-            ..EsgSample::default()
+            ..payloads::esg_sample(&step.esg)
         };
         esg_out.send_copy(sample).unwrap();
         if (k + 1).is_multiple_of(MAX_BATCH) {
