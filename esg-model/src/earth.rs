@@ -99,3 +99,16 @@ pub fn sidereal_angle(utc_unix_ns: u64) -> f64 {
                 + t * (-0.000_000_44 + t * (-0.000_029_956 + t * -0.000_000_036_8))));
     wrap_two_pi(earth_rotation_angle(utc_unix_ns) + arcsec * ARCSEC)
 }
+
+/// Normal gravity on the WGS-84 ellipsoid (Somigliana) with the free-air correction, m/s².
+pub fn normal_gravity(lat: f64, height: f64) -> f64 {
+    const GAMMA_E: f64 = 9.780_325_335_9;
+    const K: f64 = 0.001_931_852_652_41;
+    const E2: f64 = 6.694_379_990_14e-3;
+    /// ω²a²b/GM, the WGS-84 `m` of the free-air series.
+    const M: f64 = 0.003_449_786_506_84;
+    let s2 = lat.sin().powi(2);
+    let gamma = GAMMA_E * (1.0 + K * s2) / (1.0 - E2 * s2).sqrt();
+    let h = height / WGS84_A;
+    gamma * (1.0 - 2.0 * h * (1.0 + WGS84_F + M - 2.0 * WGS84_F * s2) + 3.0 * h * h)
+}

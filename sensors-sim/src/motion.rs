@@ -47,7 +47,7 @@
 use core::f64::consts::TAU;
 
 use esg_model::chain::geographic_from_body;
-use esg_model::earth::{radii_of_curvature, wrap_pi, wrap_two_pi, OMEGA_EARTH, WGS84_A, WGS84_F};
+use esg_model::earth::{radii_of_curvature, wrap_pi, wrap_two_pi, OMEGA_EARTH};
 use esg_model::{Body, Dcm, Geographic, Vec3};
 
 use crate::scenario::Scenario;
@@ -240,18 +240,7 @@ impl MotionProfile {
     }
 }
 
-/// Normal gravity on the WGS-84 ellipsoid (Somigliana) with the free-air correction, m/s².
-pub fn normal_gravity(lat: f64, height: f64) -> f64 {
-    const GAMMA_E: f64 = 9.780_325_335_9;
-    const K: f64 = 0.001_931_852_652_41;
-    const E2: f64 = 6.694_379_990_14e-3;
-    /// ω²a²b/GM, the WGS-84 `m` of the free-air series.
-    const M: f64 = 0.003_449_786_506_84;
-    let s2 = lat.sin().powi(2);
-    let gamma = GAMMA_E * (1.0 + K * s2) / (1.0 - E2 * s2).sqrt();
-    let h = height / WGS84_A;
-    gamma * (1.0 - 2.0 * h * (1.0 + WGS84_F + M - 2.0 * WGS84_F * s2) + 3.0 * h * h)
-}
+pub use esg_model::earth::normal_gravity;
 
 /// Advances the position over `dt` by the trapezoid of the velocities at both ends
 /// (dφ/dt = v_N/(M+h), dλ/dt = v_E/((N+h) cos φ)); the height is constant.

@@ -3,7 +3,7 @@
 //! their Jacobians with respect to ψ. Pure functions, fixed-size, shared by the filter and
 //! the finite-difference tests.
 
-use esg_model::earth::{radii_of_curvature, OMEGA_EARTH, WGS84_A, WGS84_F};
+use esg_model::earth::{radii_of_curvature, OMEGA_EARTH};
 use nalgebra::{Matrix3, SMatrix, Vector3};
 
 /// Error-state dimension.
@@ -49,18 +49,8 @@ pub fn rot(phi: &Vector3<f64>) -> Matrix3<f64> {
     Matrix3::identity() + k * s + k * k * c
 }
 
-/// Normal gravity on the WGS-84 ellipsoid (Somigliana) with the free-air correction, m/s²
-/// (the simulator's model).
-pub fn normal_gravity(lat: f64, height: f64) -> f64 {
-    const GAMMA_E: f64 = 9.780_325_335_9;
-    const K: f64 = 0.001_931_852_652_41;
-    const E2: f64 = 6.694_379_990_14e-3;
-    const M: f64 = 0.003_449_786_506_84;
-    let s2 = lat.sin().powi(2);
-    let gamma = GAMMA_E * (1.0 + K * s2) / (1.0 - E2 * s2).sqrt();
-    let h = height / WGS84_A;
-    gamma * (1.0 - 2.0 * h * (1.0 + WGS84_F + M - 2.0 * WGS84_F * s2) + 3.0 * h * h)
-}
+/// The simulator's gravity model, shared through `esg_model`.
+pub use esg_model::earth::normal_gravity;
 
 /// Where the IMU is: latitude, height and the radii that the rates need.
 #[derive(Debug, Clone, Copy, PartialEq)]
