@@ -3,10 +3,11 @@
 # tool; each installs only when missing.
 set -euo pipefail
 
-# recorder: PyPI's mcap package, the independent reader that recorder/tests/record_replay.rs
-# runs (scripts/check_mcap.py).
-if ! python3 -c "import mcap" 2>/dev/null; then
-    python3 -m pip install --quiet mcap || python3 -m pip install --quiet --break-system-packages mcap
+# recorder: PyPI's mcap package with its protobuf support (Google's protobuf runtime), the
+# independent reader that recorder/tests/record_replay.rs runs (scripts/check_mcap.py).
+if ! python3 -c "import mcap, mcap_protobuf" 2>/dev/null; then
+    python3 -m pip install --quiet mcap mcap-protobuf-support ||
+        python3 -m pip install --quiet --break-system-packages mcap mcap-protobuf-support
 fi
 
 # nmea: gpsd and its clients (the NMEA end-to-end test starts gpsd on loopback).

@@ -39,12 +39,54 @@ use mcap::records::{ChunkIndex, MessageHeader};
 use mcap::McapError;
 
 use crate::json::{self, DecodeError, Payload};
+use crate::proto::ProtoPayload;
 use crate::topics::Kind;
 
-/// MCAP message encoding of every channel.
-pub const MESSAGE_ENCODING: &str = "json";
-/// MCAP schema encoding of every schema.
-pub const SCHEMA_ENCODING: &str = "jsonschema";
+/// How the messages of a recording are encoded (one for all its channels when written; a
+/// reader takes each channel as it finds it).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Encoding {
+    /// Protobuf messages, a `FileDescriptorSet` per schema (the default: a replay decodes it
+    /// several times faster than JSON, and the files are smaller).
+    #[default]
+    Protobuf,
+    /// JSON messages with a JSON Schema (readable as text).
+    Json,
+}
+
+impl Encoding {
+    /// `protobuf` or `json`.
+    pub fn parse(s: &str) -> Option<Encoding> {
+        match s {
+            "protobuf" => Some(Encoding::Protobuf),
+            "json" => Some(Encoding::Json),
+            _ => None,
+        }
+    }
+
+    /// The MCAP message encoding of the channels.
+    pub fn message_encoding(self) -> &'static str {
+        match self {
+            Encoding::Protobuf => "protobuf",
+            Encoding::Json => "json",
+        }
+    }
+
+    /// The MCAP schema encoding of the schemas.
+    pub fn schema_encoding(self) -> &'static str {
+        match self {
+            Encoding::Protobuf => "protobuf",
+            Encoding::Json => "jsonschema",
+        }
+    }
+
+    /// The encoding of a channel with these MCAP encodings.
+    fn of(schema_encoding: &str, message_encoding: &str) -> Option<Encoding> {
+        [Encoding::Protobuf, Encoding::Json].into_iter().find(|e| {
+            e.schema_encoding() == schema_encoding && e.message_encoding() == message_encoding
+        })
+    }
+}
 /// MCAP profile: none of the well-known ones (those are ROS).
 pub const PROFILE: &str = "";
 
@@ -104,7 +146,18 @@ impl Recorded {
         }
     }
 
-    fn encode_into(&self, out: &mut Vec<u8>) -> Result<(), serde_json::Error> {
+    fn encode_into(&self, encoding: Encoding, out: &mut Vec<u8>) -> Result<(), serde_json::Error> {
+        if encoding == Encoding::Protobuf {
+            match self {
+                Recorded::Esg(s) => s.encode_proto(out),
+                Recorded::Imu(s) => s.encode_proto(out),
+                Recorded::Aiding(s) => s.encode_proto(out),
+                Recorded::Truth(s) => s.encode_proto(out),
+                Recorded::Attitude(s) => s.encode_proto(out),
+                Recorded::Status(s) => s.encode_proto(out),
+            }
+            return Ok(());
+        }
         match self {
             Recorded::Esg(s) => json::encode_into(s, out),
             Recorded::Imu(s) => json::encode_into(s, out),
@@ -115,8 +168,20 @@ impl Recorded {
         }
     }
 
-    /// Decodes a message's bytes: those written by this crate through the fast path, with no
-    /// UTF-8 check of the whole message; any other through the strict decoder.
+    /// Decodes a protobuf message.
+    fn decode_proto(kind: Kind, bytes: &[u8]) -> Result<Recorded, DecodeError> {
+        Ok(match kind {
+            Kind::Esg => Recorded::Esg(EsgSample::decode_proto(bytes)?),
+            Kind::Imu => Recorded::Imu(ImuSample::decode_proto(bytes)?),
+            Kind::Aiding => Recorded::Aiding(AidingSample::decode_proto(bytes)?),
+            Kind::Truth => Recorded::Truth(TruthSample::decode_proto(bytes)?),
+            Kind::Attitude => Recorded::Attitude(AttitudeSolution::decode_proto(bytes)?),
+            Kind::Status => Recorded::Status(StatusSample::decode_proto(bytes)?),
+        })
+    }
+
+    /// Decodes a JSON message's bytes: those written by this crate through the fast path, with
+    /// no UTF-8 check of the whole message; any other through the strict decoder.
     fn decode_bytes(kind: Kind, bytes: &[u8]) -> Result<Recorded, DecodeError> {
         let fast = match kind {
             Kind::Esg => EsgSample::scan_bytes(bytes).map(Recorded::Esg),
@@ -277,6 +342,7 @@ const OUTPUT_CHUNK_BYTES: usize = 1 << 20;
 /// chunks of the two kinds overlap in time, which MCAP readers order by the chunk index.
 pub struct RecordingWriter {
     path: PathBuf,
+    encoding: Encoding,
     writer: mcap::Writer<BufWriter<File>>,
     channels: [Option<(u16, u32)>; Kind::ALL.len()],
     buf: Vec<u8>,
@@ -286,10 +352,21 @@ pub struct RecordingWriter {
 }
 
 impl RecordingWriter {
-    /// Creates `path` (replacing it); `source` names who wrote it (metadata `ssgc`).
+    /// Creates `path` (replacing it) with the default [`Encoding`]; `source` names who wrote it
+    /// (metadata `ssgc`).
     pub fn create(
         path: &Path,
         compression: Compression,
+        source: &str,
+    ) -> Result<Self, RecordingError> {
+        Self::create_encoded(path, compression, Encoding::default(), source)
+    }
+
+    /// [`RecordingWriter::create`] with the messages in `encoding`.
+    pub fn create_encoded(
+        path: &Path,
+        compression: Compression,
+        encoding: Encoding,
         source: &str,
     ) -> Result<Self, RecordingError> {
         let file = File::create(path).map_err(|source| RecordingError::Io {
@@ -304,6 +381,7 @@ impl RecordingWriter {
             .map_err(|e| write_error(path, e))?;
         let mut w = Self {
             path: path.to_path_buf(),
+            encoding,
             writer,
             channels: [None; Kind::ALL.len()],
             buf: Vec::with_capacity(4096),
@@ -356,12 +434,21 @@ impl RecordingWriter {
         }
         let schema = self
             .writer
-            .add_schema(kind.schema_name(), SCHEMA_ENCODING, &kind.schema())
+            .add_schema(
+                kind.schema_name(),
+                self.encoding.schema_encoding(),
+                &kind.schema(self.encoding),
+            )
             .map_err(|e| write_error(&self.path, e))?;
         let metadata = BTreeMap::from([("iceoryx2_service".to_owned(), kind.service().to_owned())]);
         let channel = self
             .writer
-            .add_channel(schema, kind.service(), MESSAGE_ENCODING, &metadata)
+            .add_channel(
+                schema,
+                kind.service(),
+                self.encoding.message_encoding(),
+                &metadata,
+            )
             .map_err(|e| write_error(&self.path, e))?;
         self.channels[slot] = Some((channel, 0));
         Ok(())
@@ -387,7 +474,9 @@ impl RecordingWriter {
             detail: e.to_string(),
         };
         if kind.is_output() {
-            sample.encode_into(&mut self.held).map_err(encode_error)?;
+            sample
+                .encode_into(self.encoding, &mut self.held)
+                .map_err(encode_error)?;
             self.held_headers.push((header, self.held.len()));
             if self.held.len() >= OUTPUT_CHUNK_BYTES {
                 self.write_held()?;
@@ -395,7 +484,9 @@ impl RecordingWriter {
             return Ok(());
         }
         self.buf.clear();
-        sample.encode_into(&mut self.buf).map_err(encode_error)?;
+        sample
+            .encode_into(self.encoding, &mut self.buf)
+            .map_err(encode_error)?;
         self.writer
             .write_to_known_channel(&header, &self.buf)
             .map_err(|e| write_error(&self.path, e))
@@ -652,8 +743,8 @@ enum Source<'a> {
 pub struct Entries<'a> {
     path: &'a Path,
     source: Source<'a>,
-    /// Channel ids already checked, with their topic.
-    checked: Vec<(u16, Kind)>,
+    /// Channel ids already checked, with their topic and encoding.
+    checked: Vec<(u16, Kind, Encoding)>,
     /// The topics decoded and yielded.
     wanted: Vec<Kind>,
     messages: u64,
@@ -668,9 +759,12 @@ impl Entries<'_> {
         Some(Err(e))
     }
 
-    fn check_channel(&mut self, channel: &mcap::Channel<'_>) -> Result<Kind, RecordingError> {
-        if let Some((_, kind)) = self.checked.iter().find(|(id, _)| *id == channel.id) {
-            return Ok(*kind);
+    fn check_channel(
+        &mut self,
+        channel: &mcap::Channel<'_>,
+    ) -> Result<(Kind, Encoding), RecordingError> {
+        if let Some((_, kind, encoding)) = self.checked.iter().find(|(id, ..)| *id == channel.id) {
+            return Ok((*kind, *encoding));
         }
         let kind =
             Kind::from_service(&channel.topic).ok_or_else(|| RecordingError::ForeignChannel {
@@ -681,24 +775,27 @@ impl Entries<'_> {
             Some(s) => format!("{} ({} / {})", s.name, s.encoding, channel.message_encoding),
             None => format!("none ({})", channel.message_encoding),
         };
-        let ok = channel.schema.as_ref().is_some_and(|s| {
-            s.name == kind.schema_name()
-                && s.encoding == SCHEMA_ENCODING
-                && channel.message_encoding == MESSAGE_ENCODING
-        });
-        if !ok {
-            return Err(RecordingError::ForeignSchema {
-                path: self.path.to_path_buf(),
-                topic: channel.topic.clone(),
-                found,
-                expected: format!(
-                    "{} ({SCHEMA_ENCODING} / {MESSAGE_ENCODING})",
-                    kind.schema_name()
-                ),
-            });
+        let foreign = |detail: &str| RecordingError::ForeignSchema {
+            path: self.path.to_path_buf(),
+            topic: channel.topic.clone(),
+            found: format!("{found}{detail}"),
+            expected: format!(
+                "{} (protobuf / protobuf, or jsonschema / json)",
+                kind.schema_name()
+            ),
+        };
+        let encoding = channel
+            .schema
+            .as_ref()
+            .filter(|s| s.name == kind.schema_name())
+            .and_then(|s| Encoding::of(&s.encoding, &channel.message_encoding))
+            .ok_or_else(|| foreign(""))?;
+        if let (Encoding::Protobuf, Some(schema)) = (encoding, &channel.schema) {
+            kind.check_proto_schema(&schema.data)
+                .map_err(|e| foreign(&format!(": {e}")))?;
         }
-        self.checked.push((channel.id, kind));
-        Ok(kind)
+        self.checked.push((channel.id, kind, encoding));
+        Ok((kind, encoding))
     }
 }
 
@@ -837,15 +934,18 @@ impl<'a> Entries<'a> {
             }
             Some(Ok(m)) => m,
         };
-        let kind = match self.check_channel(&message.channel) {
-            Ok(kind) => kind,
+        let (kind, encoding) = match self.check_channel(&message.channel) {
+            Ok(checked) => checked,
             Err(e) => return self.failed(e),
         };
         if !self.wanted.contains(&kind) {
             self.messages += 1;
             return Some(Ok(Message::Skipped(kind, message.publish_time)));
         }
-        let decoded = Recorded::decode_bytes(kind, &message.data);
+        let decoded = match encoding {
+            Encoding::Protobuf => Recorded::decode_proto(kind, &message.data),
+            Encoding::Json => Recorded::decode_bytes(kind, &message.data),
+        };
         match decoded {
             Ok(sample) => {
                 self.messages += 1;
@@ -875,7 +975,12 @@ mod tests {
 
     /// 20 000 steps of ESG with an attitude each, aiding and status now and then.
     fn interleaved(path: &Path) -> Vec<Recorded> {
-        let mut w = RecordingWriter::create(path, Compression::Zstd, "test").unwrap();
+        interleaved_in(path, Encoding::default())
+    }
+
+    fn interleaved_in(path: &Path, encoding: Encoding) -> Vec<Recorded> {
+        let mut w =
+            RecordingWriter::create_encoded(path, Compression::Zstd, encoding, "test").unwrap();
         let mut written = Vec::new();
         for i in 0..20_000u64 {
             let t_ns = 1_000_000_000 + i * 10_000_000;
@@ -915,6 +1020,70 @@ mod tests {
         }
         w.finish().unwrap();
         written
+    }
+
+    #[test]
+    fn both_encodings_read_back_the_same_samples_and_a_foreign_descriptor_is_refused() {
+        let mut read = Vec::new();
+        for encoding in [Encoding::Protobuf, Encoding::Json] {
+            let path = temp(encoding.message_encoding());
+            let written = interleaved_in(&path, encoding);
+            let recording = Recording::open(&path).unwrap();
+            let summary = recording.summary.as_ref().unwrap();
+            for channel in summary.channels.values() {
+                assert_eq!(channel.message_encoding, encoding.message_encoding());
+                let schema = channel.schema.as_ref().unwrap();
+                assert_eq!(schema.encoding, encoding.schema_encoding());
+            }
+            let mut entries: Vec<Recorded> =
+                recording.entries().map(|e| e.unwrap().sample).collect();
+            let mut written = written;
+            let key = |r: &Recorded| (r.t_ns(), r.kind(), r.seq());
+            entries.sort_by_key(key);
+            written.sort_by_key(key);
+            assert_eq!(entries, written, "{encoding:?}");
+            read.push(entries);
+            std::fs::remove_file(&path).unwrap();
+        }
+        assert_eq!(read[0], read[1]);
+
+        // An ESG channel whose descriptor is another message's.
+        let path = temp("foreign-descriptor");
+        let file = BufWriter::new(File::create(&path).unwrap());
+        let mut w = mcap::WriteOptions::new().create(file).unwrap();
+        let schema = w
+            .add_schema(
+                Kind::Esg.schema_name(),
+                "protobuf",
+                &Kind::Imu.schema(Encoding::Protobuf),
+            )
+            .unwrap();
+        let channel = w
+            .add_channel(schema, Kind::Esg.service(), "protobuf", &BTreeMap::new())
+            .unwrap();
+        let mut data = Vec::new();
+        EsgSample::default().encode_proto(&mut data);
+        let header = MessageHeader {
+            channel_id: channel,
+            sequence: 0,
+            log_time: 1,
+            publish_time: 0,
+        };
+        w.write_to_known_channel(&header, &data).unwrap();
+        w.finish().unwrap();
+        drop(w);
+        let e = Recording::open(&path)
+            .unwrap()
+            .entries()
+            .next()
+            .unwrap()
+            .unwrap_err();
+        assert!(matches!(e, RecordingError::ForeignSchema { .. }), "{e}");
+        assert!(
+            e.to_string().contains("no message ssgc.EsgSample.v2"),
+            "{e}"
+        );
+        std::fs::remove_file(&path).unwrap();
     }
 
     #[test]

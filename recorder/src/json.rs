@@ -29,9 +29,12 @@ use bus_schema::{
     AidingSample, AttitudeSolution, EsgSample, ImuSample, StatusSample, StreamSource, TruthSample,
 };
 
-/// Why a JSON message does not decode into its payload.
+/// Why a message (JSON or protobuf) does not decode into its payload.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum DecodeError {
+    /// Not protobuf of the payload's message (a damaged key, a field cut short).
+    #[error("not protobuf of this message: {0}")]
+    Wire(String),
     /// Not JSON at all.
     #[error("not JSON: {0}")]
     Syntax(String),
@@ -596,10 +599,12 @@ fn field<T: Field>(obj: &Map<String, Value>, name: &'static str) -> Result<T, De
     })
 }
 
-/// Implements [`Payload`] for a struct from the list of all its fields (a missing field is a
-/// compile error in the struct literal of `from_value`).
+/// Implements [`Payload`] and [`crate::proto::ProtoPayload`] for a struct from the list of all
+/// its fields (a missing field is a compile error in the struct literal of `from_value`).
 macro_rules! payload {
     ($ty:ident, $name:literal, { $($f:ident : $ft:ty),* $(,)? }) => {
+        crate::proto::proto_payload!($ty, $name, { $($f : $ft),* });
+
         impl Payload for $ty {
             const SCHEMA_NAME: &'static str = $name;
 

@@ -13,7 +13,9 @@ use bus_schema::{
     qos, AidingSample, AttitudeSolution, EsgSample, ImuSample, StatusSample, TruthSample,
 };
 
+use crate::file::Encoding;
 use crate::json::Payload;
+use crate::proto::ProtoPayload;
 
 /// One recordable topic.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
@@ -81,16 +83,35 @@ impl Kind {
         }
     }
 
-    /// The JSON Schema of the payload.
-    pub fn schema(self) -> Vec<u8> {
-        use crate::json::schema_bytes;
+    /// The schema data of the payload: its `FileDescriptorSet` (protobuf) or its JSON Schema.
+    pub fn schema(self, encoding: Encoding) -> Vec<u8> {
+        fn of<T: Payload + ProtoPayload>(encoding: Encoding) -> Vec<u8> {
+            match encoding {
+                Encoding::Protobuf => T::file_descriptor_set(),
+                Encoding::Json => crate::json::schema_bytes::<T>(),
+            }
+        }
         match self {
-            Kind::Esg => schema_bytes::<EsgSample>(),
-            Kind::Imu => schema_bytes::<ImuSample>(),
-            Kind::Aiding => schema_bytes::<AidingSample>(),
-            Kind::Truth => schema_bytes::<TruthSample>(),
-            Kind::Attitude => schema_bytes::<AttitudeSolution>(),
-            Kind::Status => schema_bytes::<StatusSample>(),
+            Kind::Esg => of::<EsgSample>(encoding),
+            Kind::Imu => of::<ImuSample>(encoding),
+            Kind::Aiding => of::<AidingSample>(encoding),
+            Kind::Truth => of::<TruthSample>(encoding),
+            Kind::Attitude => of::<AttitudeSolution>(encoding),
+            Kind::Status => of::<StatusSample>(encoding),
+        }
+    }
+
+    /// Checks a protobuf schema's data against the payload's message
+    /// ([`crate::proto::check_schema`]).
+    pub fn check_proto_schema(self, data: &[u8]) -> Result<(), String> {
+        use crate::proto::check_schema;
+        match self {
+            Kind::Esg => check_schema::<EsgSample>(data),
+            Kind::Imu => check_schema::<ImuSample>(data),
+            Kind::Aiding => check_schema::<AidingSample>(data),
+            Kind::Truth => check_schema::<TruthSample>(data),
+            Kind::Attitude => check_schema::<AttitudeSolution>(data),
+            Kind::Status => check_schema::<StatusSample>(data),
         }
     }
 

@@ -318,7 +318,9 @@ fn a_lockstep_recording_is_lossless_and_its_replay_reproduces_the_estimates() {
     );
 
     // The independent reader finds the same counts and first/last t_ns.
-    let python = Command::new("python3").args(["-c", "import mcap"]).output();
+    let python = Command::new("python3")
+        .args(["-c", "import mcap, mcap_protobuf"])
+        .output();
     if python.is_ok_and(|o| o.status.success()) {
         let out = Command::new("python3")
             .arg(workspace("scripts/check_mcap.py"))
@@ -339,7 +341,9 @@ fn a_lockstep_recording_is_lossless_and_its_replay_reproduces_the_estimates() {
             assert!(text.lines().any(|l| l == line), "{line} not in:\n{text}");
         }
     } else {
-        println!("python3 -c 'import mcap' fails: the independent reader was not run");
+        println!(
+            "python3 -c 'import mcap, mcap_protobuf' fails: the independent reader was not run"
+        );
     }
     let _ = std::fs::remove_dir_all(&dir);
 }

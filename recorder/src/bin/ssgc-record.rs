@@ -1,4 +1,5 @@
-//! `ssgc-record --out FILE.mcap [--duration-s S] [--services LIST] [--compression zstd|lz4|none]`:
+//! `ssgc-record --out FILE.mcap [--duration-s S] [--services LIST] [--compression zstd|lz4|none]
+//! [--encoding protobuf|json]`:
 //! records the `ssgc/*` publish-subscribe services into an MCAP file (`docs/recording.md`).
 //!
 //! Without `--services` it records every `ssgc/*` service with a known payload that exists,
@@ -25,9 +26,9 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use iceoryx2::service::static_config::messaging_pattern::MessagingPattern;
 use iceoryx2::waitset::WaitSetRunResult;
-use ssgc_recorder::{Compression, Kind, Recorded, RecordingError, RecordingWriter};
+use ssgc_recorder::{Compression, Encoding, Kind, Recorded, RecordingError, RecordingWriter};
 
-const USAGE: &str = "usage: ssgc-record --out FILE.mcap [--duration-s S] [--services esg,imu,aiding,truth,attitude,status] [--compression zstd|lz4|none] [--attach FILE]...";
+const USAGE: &str = "usage: ssgc-record --out FILE.mcap [--duration-s S] [--services esg,imu,aiding,truth,attitude,status] [--compression zstd|lz4|none] [--encoding protobuf|json] [--attach FILE]...";
 /// How often new services are looked for (without `--services`).
 const DISCOVERY_INTERVAL: Duration = Duration::from_millis(500);
 /// How often the current chunk is closed: at most this much is lost to a SIGKILL.
@@ -53,6 +54,7 @@ struct Cli {
     duration: Option<Duration>,
     services: Option<Vec<Kind>>,
     compression: Compression,
+    encoding: Encoding,
     /// Files attached to the recording (`--attach`), with their contents.
     attach: Vec<(String, Vec<u8>)>,
 }
@@ -61,6 +63,7 @@ fn parse_args() -> Result<Option<Cli>, String> {
     let mut args = std::env::args().skip(1);
     let (mut out, mut duration, mut services) = (None, None, None);
     let mut compression = Compression::Zstd;
+    let mut encoding = Encoding::default();
     let mut attach = Vec::new();
     while let Some(arg) = args.next() {
         let mut value = |name: &str| args.next().ok_or(format!("{name} needs a value"));
@@ -80,6 +83,11 @@ fn parse_args() -> Result<Option<Cli>, String> {
                 let v = value("--compression")?;
                 compression = Compression::parse(&v)
                     .ok_or(format!("--compression: {v:?} is not zstd, lz4 or none"))?;
+            }
+            "--encoding" => {
+                let v = value("--encoding")?;
+                encoding = Encoding::parse(&v)
+                    .ok_or(format!("--encoding: {v:?} is not protobuf or json"))?;
             }
             "--attach" => {
                 let path = std::path::PathBuf::from(value("--attach")?);
@@ -101,6 +109,7 @@ fn parse_args() -> Result<Option<Cli>, String> {
         duration,
         services,
         compression,
+        encoding,
         attach,
     }))
 }
@@ -379,7 +388,8 @@ fn spawn_writer(
 
 fn run(cli: &Cli, mut stop: bool) -> Result<(), RunError> {
     let node = ports::node("ssgc-record")?;
-    let mut writer = RecordingWriter::create(&cli.out, cli.compression, "ssgc-record")?;
+    let mut writer =
+        RecordingWriter::create_encoded(&cli.out, cli.compression, cli.encoding, "ssgc-record")?;
     for (name, data) in &cli.attach {
         writer.attach(name, data, utc_now_ns())?;
     }
