@@ -567,20 +567,50 @@ fn draw_window<DB: DrawingBackend>(
 }
 
 fn figure<'a>(
-    path: &'a Path,
+    root: DrawingArea<BitMapBackend<'a>, Shift>,
+    path: &Path,
     title: &str,
-    rows: usize,
 ) -> Result<DrawingArea<BitMapBackend<'a>, Shift>, PlotError> {
     register_font();
     let fail = |e: &dyn std::fmt::Display| PlotError {
         path: path.to_path_buf(),
         message: e.to_string(),
     };
-    let height = PANEL_HEIGHT * rows as u32 + 50;
-    let root = BitMapBackend::new(path, (WIDTH, height)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| fail(&e))?;
     root.titled(title, (FONT, 24).into_font())
         .map_err(|e| fail(&e))
+}
+
+/// Draws a figure of `size` pixels with `draw` in memory and writes it to `path` as PNG.
+pub(crate) fn render(
+    path: &Path,
+    size: (u32, u32),
+    draw: impl FnOnce(DrawingArea<BitMapBackend<'_>, Shift>) -> Result<(), PlotError>,
+) -> Result<(), PlotError> {
+    let mut rgb = vec![0u8; size.0 as usize * size.1 as usize * 3];
+    draw(BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area())?;
+    write_png(path, size, &rgb)
+}
+
+/// Writes 8-bit RGB pixels to `path` as PNG, fast deflate, every row filtered by `Paeth`:
+/// the bitmap backend's own writer tries all five filters on each row, which takes longer and
+/// gives files only 5–15 % smaller on these figures.
+fn write_png(path: &Path, (w, h): (u32, u32), rgb: &[u8]) -> Result<(), PlotError> {
+    let fail = |e: &dyn std::fmt::Display| PlotError {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    };
+    let mut bytes = Vec::new();
+    let mut encoder = png::Encoder::new(&mut bytes, w, h);
+    encoder.set_color(png::ColorType::Rgb);
+    encoder.set_depth(png::BitDepth::Eight);
+    encoder.set_compression(png::Compression::Fast);
+    encoder.set_filter(png::FilterType::Paeth);
+    encoder.set_adaptive_filter(png::AdaptiveFilterType::NonAdaptive);
+    let mut writer = encoder.write_header().map_err(|e| fail(&e))?;
+    writer.write_image_data(rgb).map_err(|e| fail(&e))?;
+    writer.finish().map_err(|e| fail(&e))?;
+    std::fs::write(path, bytes).map_err(|e| fail(&e))
 }
 
 /// Draws `panels` one row each into `path`: the transient on the left, the steady state over
@@ -591,20 +621,24 @@ pub fn draw_panels(
     x_label: &str,
     panels: &[Panel],
 ) -> Result<(), PlotError> {
-    let root = figure(path, title, panels.len())?;
     let fail = |message: String| PlotError {
         path: path.to_path_buf(),
         message,
     };
     let steady = format!("steady state, last {:.0} %", 100.0 * STEADY_FRACTION);
-    let areas = root.split_evenly((panels.len(), 2));
-    for (pair, panel) in areas.chunks(2).zip(panels) {
-        draw_transient(&pair[0], panel, x_label).map_err(fail)?;
-        // One legend per row, in the transient panel: the band fills the steady one's corners.
-        let window = (steady_start(panel.x), steady.as_str());
-        draw_window(&pair[1], panel, window, x_label, false).map_err(fail)?;
-    }
-    root.present().map_err(|e| fail(e.to_string()))
+    let height = PANEL_HEIGHT * panels.len() as u32 + 50;
+    render(path, (WIDTH, height), |root| {
+        let root = figure(root, path, title)?;
+        let areas = root.split_evenly((panels.len(), 2));
+        for (pair, panel) in areas.chunks(2).zip(panels) {
+            draw_transient(&pair[0], panel, x_label).map_err(fail)?;
+            // One legend per row, in the transient panel: the band fills the steady one's
+            // corners.
+            let window = (steady_start(panel.x), steady.as_str());
+            draw_window(&pair[1], panel, window, x_label, false).map_err(fail)?;
+        }
+        root.present().map_err(|e| fail(e.to_string()))
+    })
 }
 
 /// Draws `panel` alone over its whole time span on a linear axis into `path`.
@@ -615,13 +649,15 @@ pub fn draw_single(
     x_label: &str,
     panel: &Panel,
 ) -> Result<(), PlotError> {
-    let root = figure(path, title, 1)?;
     let fail = |message: String| PlotError {
         path: path.to_path_buf(),
         message,
     };
-    draw_window(&root, panel, (0, caption), x_label, false).map_err(fail)?;
-    root.present().map_err(|e| fail(e.to_string()))
+    render(path, (WIDTH, PANEL_HEIGHT + 50), |root| {
+        let root = figure(root, path, title)?;
+        draw_window(&root, panel, (0, caption), x_label, false).map_err(fail)?;
+        root.present().map_err(|e| fail(e.to_string()))
+    })
 }
 
 /// Writes fig3a … fig3e into `dir`; returns the files written.

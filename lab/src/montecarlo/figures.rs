@@ -10,6 +10,7 @@
 
 use std::path::Path;
 
+use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use plotters::coord::types::RangedCoordf64;
@@ -17,8 +18,8 @@ use plotters::coord::types::RangedCoordf64;
 use super::ensemble::{Band, Ensemble, EpochRow};
 use crate::analysis::STEADY_FRACTION;
 use crate::plots::{
-    clip, log_ticks, log_time_label, register_font, steady_start, tick_label, transient_ranges,
-    window_ranges, PlotError, Ranges, FONT, WIDTH as PAIR_WIDTH,
+    clip, log_ticks, log_time_label, register_font, render, steady_start, tick_label,
+    transient_ranges, window_ranges, PlotError, Ranges, FONT, WIDTH as PAIR_WIDTH,
 };
 
 const WIDTH: u32 = 1200;
@@ -114,6 +115,18 @@ pub fn heading_runs(
     skip_h: f64,
     path: &Path,
 ) -> Result<(), PlotError> {
+    render(path, (PAIR_WIDTH, PANEL_HEIGHT + 50), |root| {
+        draw_heading_runs(root, ensemble, rows, skip_h, path)
+    })
+}
+
+fn draw_heading_runs(
+    root: DrawingArea<BitMapBackend<'_>, Shift>,
+    ensemble: &Ensemble,
+    rows: &[EpochRow],
+    skip_h: f64,
+    path: &Path,
+) -> Result<(), PlotError> {
     register_font();
     let fail = failure(path);
     let fail_text = |message: String| PlotError {
@@ -128,7 +141,6 @@ pub fn heading_runs(
         .map(|e| &e[..t.len().min(e.len())])
         .collect();
     let errors: Vec<Vec<f64>> = runs.iter().map(|r| r.to_vec()).collect();
-    let root = BitMapBackend::new(path, (PAIR_WIDTH, PANEL_HEIGHT + 50)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| fail(&e))?;
     let title = format!(
         "Heading error of {} runs with the mean ±3σ",
@@ -231,6 +243,17 @@ fn log_value_label(v: &f64) -> String {
 
 /// `nees.png`.
 pub fn nees(rows: &[EpochRow], skip_h: f64, path: &Path) -> Result<(), PlotError> {
+    render(path, (WIDTH, 3 * PANEL_HEIGHT + 50), |root| {
+        draw_nees(root, rows, skip_h, path)
+    })
+}
+
+fn draw_nees(
+    root: DrawingArea<BitMapBackend<'_>, Shift>,
+    rows: &[EpochRow],
+    skip_h: f64,
+    path: &Path,
+) -> Result<(), PlotError> {
     register_font();
     let fail = failure(path);
     type Pick = fn(&EpochRow) -> (Band, f64);
@@ -241,7 +264,6 @@ pub fn nees(rows: &[EpochRow], skip_h: f64, path: &Path) -> Result<(), PlotError
             (r.informed_nees, r.informed_dof)
         }),
     ];
-    let root = BitMapBackend::new(path, (WIDTH, 3 * PANEL_HEIGHT + 50)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| fail(&e))?;
     let runs = rows.first().map_or(0, |r| r.runs);
     let title = format!("Average NEES of {runs} runs and its 95 % band (per dof)");
