@@ -228,7 +228,7 @@ impl<M: DriftModel> Estimator<M> {
                 own_heading: state.own_heading,
                 own_heading_t_ns: state.own_heading_t_ns,
                 mean_heading: state.mean_heading,
-                heading_noise: Default::default(),
+                last_heading: None,
                 geometry: None,
                 external_heading: None,
                 mappable: false,

@@ -2,9 +2,16 @@
 //! on another branch, degraded where the triad carries no azimuth; the heading that maps the
 //! drift (9) in the mode's attitude source; the heading σ.
 
+use std::cell::OnceCell;
+
 use super::{DriftModel, Estimator, HeadingNoise, Mode, SigmaDeferred, StepError, StepOutput};
-use crate::core::model::{heading_sensitivity_in, Epoch, EpochFrames, HeadingSensitivity};
+use crate::core::model::{
+    heading_gradient, heading_sensitivity_in, heading_slope_in, roll_pitch_by_tilt, Epoch,
+    EpochFrames, HeadingSensitivity,
+};
+use crate::core::state::StateRow;
 use esg_model::earth::{wrap_pi, wrap_two_pi};
+use esg_model::frames::{Dcm, Inertial, QuasiInertial, Vec3};
 use esg_model::triad::Turn;
 
 /// Time constant of the mean heading that maps the drift in an ill-conditioned stretch, s:
@@ -17,13 +24,33 @@ const MAX_HEADING_JUMP: f64 = 10.0 * core::f64::consts::PI / 180.0;
 /// rad/s.
 const MAX_TURN_RATE: f64 = 3.0 * core::f64::consts::PI / 180.0;
 
+/// The last step's own heading with what its sensitivities (10)–(11) are evaluated from (with
+/// the step's epoch, in its geometry):
+/// only where its σ is asked for (the output rate, not every working step) or the correction's
+/// drift Jacobian needs ∂K/∂x, once.
+#[derive(Debug, Clone)]
+pub(super) struct LastHeading {
+    pub frames: EpochFrames,
+    /// ĥ1^i and the int axes of the step.
+    pub h1: Vec3<Inertial>,
+    pub int: Dcm<QuasiInertial, Inertial>,
+    pub own_turn: Turn,
+    pub terms: OnceCell<Option<HeadingTerms>>,
+}
+
+/// ∂K/∂x of the output heading and its per-sample noise.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct HeadingTerms {
+    pub gradient: StateRow,
+    pub noise: HeadingNoise,
+}
+
 /// The heading a step solved, and how the drift is mapped with it.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct HeadingSolution {
     /// The own heading (the fixed point, or the guess it started from when refused).
     pub own_turn: Turn,
     pub own: f64,
-    pub sens: HeadingSensitivity,
     /// Not a valid solution: no fixed point, or an ill-conditioned triad.
     pub degraded: bool,
     /// Good enough to map the drift with.
@@ -40,7 +67,6 @@ impl<M: DriftModel> Estimator<M> {
     pub(super) fn solve_heading(
         &mut self,
         frames: &EpochFrames,
-        epoch: &Epoch,
         t_ns: u64,
     ) -> Result<HeadingSolution, StepError> {
         let triad = &frames.triad;
@@ -65,12 +91,10 @@ impl<M: DriftModel> Estimator<M> {
             .filter(|k| wrap_pi(k.angle() - guess).abs() <= max_jump);
         let own_turn = solved.unwrap_or(guess_turn);
         let own = own_turn.angle();
-        let sens =
-            heading_sensitivity_in(frames, &self.filter.est, epoch, &self.filter.int, &own_turn)?;
         // Near the vertical the spin axis carries no azimuth: G_K → 1 and the fixed point
         // amplifies every error by 1/(1 − G_K). Such a heading is put out, flagged, but
         // neither kept as the next guess nor used to map the drift.
-        let conditioning = 1.0 - sens.by_h2_heading;
+        let conditioning = 1.0 - heading_slope_in(frames, &own_turn)?;
         let degraded = solved.is_none() || conditioning < self.tuning.min_triad_conditioning;
         let mappable = !degraded && conditioning >= self.tuning.map_min_conditioning;
         self.track.mappable = mappable;
@@ -116,7 +140,6 @@ impl<M: DriftModel> Estimator<M> {
         Ok(HeadingSolution {
             own_turn,
             own,
-            sens,
             degraded,
             mappable,
             mapping_heading,
@@ -129,8 +152,8 @@ impl<M: DriftModel> Estimator<M> {
     /// the triad and the fixed point, gain 1/(1 − G_K)); π where the triad has no azimuth.
     /// `None` before the first heading.
     pub fn heading_sigma(&self) -> Option<f64> {
-        let grad = &self.track.geometry.as_ref()?.heading_gradient;
-        let noise = &self.track.heading_noise;
+        let terms = self.heading_terms()?;
+        let (grad, noise) = (&terms.gradient, &terms.noise);
         if noise.no_azimuth {
             return Some(core::f64::consts::PI);
         }
@@ -151,11 +174,41 @@ impl<M: DriftModel> Estimator<M> {
     /// ∂K/∂x P ∂K/∂xᵀ, rad² (the rest is the per-sample noise); `None` before the first
     /// heading or where the triad has no azimuth.
     pub fn heading_state_variance(&self) -> Option<f64> {
-        let grad = &self.track.geometry.as_ref()?.heading_gradient;
-        if self.track.heading_noise.no_azimuth {
+        let terms = self.heading_terms()?;
+        if terms.noise.no_azimuth {
             return None;
         }
-        Some(self.filter.cov.output_variance(grad).max(0.0))
+        Some(self.filter.cov.output_variance(&terms.gradient).max(0.0))
+    }
+
+    /// The last step's [`HeadingTerms`], evaluated at the first call after the step; `None`
+    /// before the first heading.
+    pub(super) fn heading_terms(&self) -> Option<&HeadingTerms> {
+        let last = self.track.last_heading.as_ref()?;
+        let epoch = &self.track.geometry.as_ref()?.epoch;
+        last.terms
+            .get_or_init(|| self.heading_terms_of(last, epoch))
+            .as_ref()
+    }
+
+    /// ∂K/∂x (through the fixed point) and the noise of the heading of `last`.
+    fn heading_terms_of(&self, last: &LastHeading, epoch: &Epoch) -> Option<HeadingTerms> {
+        let s = heading_sensitivity_in(&last.frames, &last.h1, epoch, &last.int, &last.own_turn)
+            .ok()?;
+        let mut noise = self.heading_noise_of(&s);
+        if self.filter.cov.consider().is_some() {
+            // ∂K/∂ε in ε's geographic axes, at the attitude of the heading put out.
+            let j = roll_pitch_by_tilt(last.own_turn.angle(), epoch.pitch, epoch.roll);
+            let g = &mut noise.roll_pitch_gradient;
+            let rp = *g;
+            for (i, v) in g.iter_mut().enumerate() {
+                *v = rp[0] * j[(0, i)] + rp[1] * j[(1, i)];
+            }
+        }
+        Some(HeadingTerms {
+            gradient: heading_gradient(&s, true),
+            noise,
+        })
     }
 
     pub(super) fn with_sigma(&self, out: StepOutput<SigmaDeferred>) -> StepOutput {

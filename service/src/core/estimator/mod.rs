@@ -105,16 +105,16 @@ struct PendingCommands {
     pending_reset: bool,
 }
 
-/// The heading track: the last good own heading, its mean, and the last step's heading noise
-/// and geometry.
-#[derive(Debug, Clone, Copy)]
+/// The heading track: the last good own heading, its mean, and the last step's heading and
+/// geometry.
+#[derive(Debug, Clone)]
 struct HeadingTrack {
     own_heading: Option<f64>,
     /// t_ns of the step that set `own_heading`.
     own_heading_t_ns: Option<u64>,
     /// Exponential mean of the well-conditioned own headings (τ = MEAN_HEADING_TAU_S).
     mean_heading: Option<f64>,
-    heading_noise: HeadingNoise,
+    last_heading: Option<heading::LastHeading>,
     geometry: Option<StepGeometry>,
     /// A heading from outside the triad for the next step's drift mapping where the triad is
     /// ill-conditioned (see [`Estimator::set_external_heading`]), rad.
@@ -231,7 +231,7 @@ impl<M: DriftModel> Estimator<M> {
                 own_heading: None,
                 own_heading_t_ns: None,
                 mean_heading: None,
-                heading_noise: HeadingNoise::default(),
+                last_heading: None,
                 geometry: None,
                 external_heading: None,
                 mappable: false,
@@ -521,7 +521,7 @@ impl<M: DriftModel> Estimator<M> {
         self.aiding.fresh_reference = None;
 
         let frames = EpochFrames::with_slow_frames(&epoch, &self.filter.est, &mut self.slow)?;
-        let heading = self.solve_heading(&frames, &epoch, esg.t_ns)?;
+        let heading = self.solve_heading(&frames, esg.t_ns)?;
         let (own, degraded, reference_stale) =
             (heading.own, heading.degraded, heading.reference_stale);
         self.map_drift(&frames, epoch, heading, mode_change.is_some());

@@ -2,11 +2,12 @@
 //! non-zero rows of F (18) evaluated every [`DYNAMICS_PERIOD_S`] and held in between, Φ taken
 //! over each held interval; the heading σ over an ESG outage.
 
-use super::heading::HeadingSolution;
+use std::cell::OnceCell;
+
+use super::heading::{HeadingSolution, LastHeading};
 use super::{DriftModel, Estimator, Mode, StepError, StepGeometry};
 use crate::core::model::{
-    drift_and_jacobian_in, dynamics_rows, heading_gradient, mapped_drift_in, roll_pitch_by_tilt,
-    Epoch, EpochFrames,
+    drift_and_jacobian_in, dynamics_rows, mapped_drift_in, Epoch, EpochFrames,
 };
 use esg_model::gyro::propagate_spin_axis;
 use esg_model::triad::Turn;
@@ -51,7 +52,19 @@ impl<M: DriftModel> Estimator<M> {
         force: bool,
     ) {
         let correction = self.mode == Mode::Correction;
-        let grad = heading_gradient(&h.sens, true);
+        self.track.last_heading = Some(LastHeading {
+            frames: *frames,
+            h1: self.filter.est.h1,
+            int: self.filter.int,
+            own_turn: h.own_turn,
+            terms: OnceCell::new(),
+        });
+        // ω^i is set below.
+        self.track.geometry = Some(StepGeometry {
+            epoch,
+            mapping_heading: h.mapping_heading,
+            omega: self.filter.omega,
+        });
         let mapping_turn = if h.mapping_heading.to_bits() == h.own.to_bits() {
             h.own_turn
         } else {
@@ -63,13 +76,18 @@ impl<M: DriftModel> Estimator<M> {
             || cov.held_s() + 0.5 * self.clock.step_dt >= DYNAMICS_PERIOD_S;
         if due {
             // A held mapping heading does not depend on the state.
+            let grad = if correction && h.mappable {
+                self.heading_terms().map(|t| t.gradient)
+            } else {
+                None
+            };
             let (omega, drift_jac) = drift_and_jacobian_in(
                 &self.model,
                 frames,
                 &self.filter.est,
                 &epoch,
                 &mapping_turn,
-                (correction && h.mappable).then_some(&grad),
+                grad.as_ref(),
             );
             self.filter.omega = omega;
             let f = dynamics_rows(&drift_jac, &omega, &self.filter.est.h1, &self.filter.int);
@@ -78,29 +96,16 @@ impl<M: DriftModel> Estimator<M> {
             self.filter.omega =
                 mapped_drift_in(&self.model, frames, &self.filter.est, &epoch, &mapping_turn);
         }
-        self.track.heading_noise = self.heading_noise_of(&h.sens);
-        if self.filter.cov.consider().is_some() {
-            // ∂K/∂ε in ε's geographic axes, at the attitude of the heading put out.
-            let j = roll_pitch_by_tilt(h.own, epoch.pitch, epoch.roll);
-            let g = &mut self.track.heading_noise.roll_pitch_gradient;
-            let rp = *g;
-            for (i, v) in g.iter_mut().enumerate() {
-                *v = rp[0] * j[(0, i)] + rp[1] * j[(1, i)];
-            }
+        if let Some(g) = &mut self.track.geometry {
+            g.omega = self.filter.omega;
         }
-        self.track.geometry = Some(StepGeometry {
-            epoch,
-            mapping_heading: h.mapping_heading,
-            omega: self.filter.omega,
-            heading_gradient: grad,
-        });
     }
 
     /// σ of the last heading `dt_s` after the last step with no sample in between (an ESG
     /// outage): the heading's variance grows by the prediction of P over `dt_s`. Nothing is
     /// changed; `None` before the first heading.
     pub fn coasting_heading_sigma(&self, heading_sigma: f64, dt_s: f64) -> Option<f64> {
-        let grad = self.track.geometry.as_ref()?.heading_gradient;
+        let grad = self.heading_terms()?.gradient;
         if !(heading_sigma.is_finite() && dt_s.is_finite() && dt_s > 0.0) {
             return heading_sigma.is_finite().then_some(heading_sigma);
         }

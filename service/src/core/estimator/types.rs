@@ -2,7 +2,6 @@
 
 use super::Vec3;
 use crate::core::model::Epoch;
-use crate::core::state::StateRow;
 use esg_model::drift_model::N_COEFFS;
 use esg_model::frames::Inertial;
 use esg_model::triad::TriadError;
@@ -161,8 +160,6 @@ pub struct StepGeometry {
     pub mapping_heading: f64,
     /// The mapped drift ω^i (9), rad/s.
     pub omega: Vec3<Inertial>,
-    /// ∂K/∂x of the output heading.
-    pub heading_gradient: StateRow,
 }
 
 /// What the last measurement update did.

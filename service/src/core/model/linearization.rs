@@ -32,7 +32,7 @@ pub fn heading_sensitivity(
 ) -> Result<HeadingSensitivity, TriadError> {
     heading_sensitivity_in(
         &EpochFrames::new(epoch, est)?,
-        est,
+        &est.h1,
         epoch,
         int,
         &Turn::new(k_h2),
@@ -59,10 +59,35 @@ fn triad_rotation_forms(
     (wa, wb)
 }
 
-/// [`heading_sensitivity`] with the frames of the step.
+/// The `b` form of [`triad_rotation_forms`] alone, the same numbers.
+fn triad_rotation_form_b(a: &Vector3<f64>, b: &Vector3<f64>, u: &Vector3<f64>) -> Vector3<f64> {
+    let c = a.cross(b);
+    let sin_b = c.norm();
+    let q1 = c / sin_b;
+    q1 * (u.dot(a) / sin_b)
+}
+
+/// ∂G/∂K' alone at heading `k_h2` (the triad's conditioning is 1 − G_K): the same numbers as
+/// [`heading_sensitivity_in`]'s `by_h2_heading`, for the steps whose σ nobody asks for.
+pub fn heading_slope_in(frames: &EpochFrames, k_h2: &Turn) -> Result<f64, TriadError> {
+    let t = &frames.triad;
+    let solution = t.solve_turn(k_h2)?;
+    let c_h_c = solution.attitude;
+    let g = heading_by_rotation(&c_h_c);
+    let wb_c = triad_rotation_form_b(
+        &t.h1_body.v,
+        &solution.h2_body.v,
+        &-(c_h_c.m.transpose() * g),
+    );
+    let rzk_h2 = solution.h2_level;
+    let (ryi, rxi) = (&frames.ry_minus_roll, &frames.rx_minus_pitch);
+    Ok(wb_c.dot(&(ryi * (rxi * Vector3::new(-rzk_h2.y, rzk_h2.x, 0.0)))))
+}
+
+/// [`heading_sensitivity`] with the frames of the step; `h1` is ĥ1^i.
 pub fn heading_sensitivity_in(
     frames: &EpochFrames,
-    est: &Estimate,
+    h1: &Vec3<Inertial>,
     epoch: &Epoch,
     int: &Dcm<QuasiInertial, Inertial>,
     k_h2: &Turn,
@@ -76,11 +101,11 @@ pub fn heading_sensitivity_in(
     let b_c = solution.h2_body.v;
     // ε = C^h_i θ_i − C^h_c θ_c, seen through g: linear forms on the changes of the triad
     // vectors in inertial axes (a only: h2^i is fixed) and in body axes (a and b).
-    let (wa_i, _) = triad_rotation_forms(&est.h1.v, &H2_INERTIAL.v, &(c_h_i.m.transpose() * g));
+    let (wa_i, _) = triad_rotation_forms(&h1.v, &H2_INERTIAL.v, &(c_h_i.m.transpose() * g));
     let (wa_c, wb_c) = triad_rotation_forms(&a_c, &b_c, &-(c_h_c.m.transpose() * g));
 
     let mut by_state = StateRow::zeros();
-    let (v1, v3) = spin_axis_directions(&est.h1, int);
+    let (v1, v3) = spin_axis_directions(h1, int);
     by_state[H1] = wa_i.dot(&v1);
     by_state[H3] = wa_i.dot(&v3);
     // ∂h1^c/∂δ̂ = C^c_kp ∂h^kp/∂δ̂: the form through C^c_kp first.

@@ -24,7 +24,7 @@ mod measurement;
 
 pub use linearization::{
     drift_and_jacobian_in, drift_jacobian, dynamics_rows, heading_gradient, heading_sensitivity,
-    heading_sensitivity_in, mapped_drift_in, HeadingSensitivity,
+    heading_sensitivity_in, heading_slope_in, mapped_drift_in, HeadingSensitivity,
 };
 pub use measurement::{
     calibration_jacobian, calibration_noise_jacobian, position_sigmas_rad, roll_pitch_by_tilt,
