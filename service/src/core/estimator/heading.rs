@@ -28,7 +28,7 @@ const MAX_TURN_RATE: f64 = 3.0 * core::f64::consts::PI / 180.0;
 /// the step's epoch, in its geometry):
 /// only where its σ is asked for (the output rate, not every working step) or the correction's
 /// drift Jacobian needs ∂K/∂x, once.
-#[derive(Debug, Clone)]
+#[derive(Clone)]
 pub(super) struct LastHeading {
     pub frames: EpochFrames,
     /// ĥ1^i and the int axes of the step.
@@ -36,6 +36,18 @@ pub(super) struct LastHeading {
     pub int: Dcm<QuasiInertial, Inertial>,
     pub own_turn: Turn,
     pub terms: OnceCell<Option<HeadingTerms>>,
+}
+
+// `terms` is a memo of values derived from the other fields, not state: left out.
+impl core::fmt::Debug for LastHeading {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("LastHeading")
+            .field("frames", &self.frames)
+            .field("h1", &self.h1)
+            .field("int", &self.int)
+            .field("own_turn", &self.own_turn)
+            .finish_non_exhaustive()
+    }
 }
 
 /// ∂K/∂x of the output heading and its per-sample noise.
