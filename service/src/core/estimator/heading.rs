@@ -2,7 +2,7 @@
 //! on another branch, degraded where the triad carries no azimuth; the heading that maps the
 //! drift (9) in the mode's attitude source; the heading σ.
 
-use std::cell::OnceCell;
+use std::cell::{Cell, OnceCell};
 
 use super::{DriftModel, Estimator, HeadingNoise, Mode, SigmaDeferred, StepError, StepOutput};
 use crate::core::model::{
@@ -36,6 +36,8 @@ pub(super) struct LastHeading {
     pub int: Dcm<QuasiInertial, Inertial>,
     pub own_turn: Turn,
     pub terms: OnceCell<Option<HeadingTerms>>,
+    /// σ was asked for: the next step evaluates its terms with the heading, not after.
+    pub asked: Cell<bool>,
 }
 
 // `terms` is a memo of values derived from the other fields, not state: left out.
@@ -63,6 +65,8 @@ pub(super) struct HeadingSolution {
     /// The own heading (the fixed point, or the guess it started from when refused).
     pub own_turn: Turn,
     pub own: f64,
+    /// The full sensitivity, where the last step's σ was asked for.
+    pub sens: Option<HeadingSensitivity>,
     /// Not a valid solution: no fixed point, or an ill-conditioned triad.
     pub degraded: bool,
     /// Good enough to map the drift with.
@@ -79,6 +83,7 @@ impl<M: DriftModel> Estimator<M> {
     pub(super) fn solve_heading(
         &mut self,
         frames: &EpochFrames,
+        epoch: &Epoch,
         t_ns: u64,
     ) -> Result<HeadingSolution, StepError> {
         let triad = &frames.triad;
@@ -106,7 +111,26 @@ impl<M: DriftModel> Estimator<M> {
         // Near the vertical the spin axis carries no azimuth: G_K → 1 and the fixed point
         // amplifies every error by 1/(1 − G_K). Such a heading is put out, flagged, but
         // neither kept as the next guess nor used to map the drift.
-        let conditioning = 1.0 - heading_slope_in(frames, &own_turn)?;
+        // G_K alone, or with everything else where σ is likely asked for again (the same
+        // numbers either way).
+        let eager = self
+            .track
+            .last_heading
+            .as_ref()
+            .is_some_and(|l| l.asked.get());
+        let (slope, sens) = if eager {
+            let s = heading_sensitivity_in(
+                frames,
+                &self.filter.est.h1,
+                epoch,
+                &self.filter.int,
+                &own_turn,
+            )?;
+            (s.by_h2_heading, Some(s))
+        } else {
+            (heading_slope_in(frames, &own_turn)?, None)
+        };
+        let conditioning = 1.0 - slope;
         let degraded = solved.is_none() || conditioning < self.tuning.min_triad_conditioning;
         let mappable = !degraded && conditioning >= self.tuning.map_min_conditioning;
         self.track.mappable = mappable;
@@ -152,6 +176,7 @@ impl<M: DriftModel> Estimator<M> {
         Ok(HeadingSolution {
             own_turn,
             own,
+            sens,
             degraded,
             mappable,
             mapping_heading,
@@ -197,6 +222,13 @@ impl<M: DriftModel> Estimator<M> {
     /// before the first heading.
     pub(super) fn heading_terms(&self) -> Option<&HeadingTerms> {
         let last = self.track.last_heading.as_ref()?;
+        last.asked.set(true);
+        self.memo_terms()
+    }
+
+    /// [`Estimator::heading_terms`] without marking them asked for.
+    pub(super) fn memo_terms(&self) -> Option<&HeadingTerms> {
+        let last = self.track.last_heading.as_ref()?;
         let epoch = &self.track.geometry.as_ref()?.epoch;
         last.terms
             .get_or_init(|| self.heading_terms_of(last, epoch))
@@ -207,20 +239,30 @@ impl<M: DriftModel> Estimator<M> {
     fn heading_terms_of(&self, last: &LastHeading, epoch: &Epoch) -> Option<HeadingTerms> {
         let s = heading_sensitivity_in(&last.frames, &last.h1, epoch, &last.int, &last.own_turn)
             .ok()?;
-        let mut noise = self.heading_noise_of(&s);
+        Some(self.heading_terms_from(&s, last.own_turn.angle(), epoch))
+    }
+
+    /// The terms of sensitivity `s` of heading `own` at `epoch`.
+    pub(super) fn heading_terms_from(
+        &self,
+        s: &HeadingSensitivity,
+        own: f64,
+        epoch: &Epoch,
+    ) -> HeadingTerms {
+        let mut noise = self.heading_noise_of(s);
         if self.filter.cov.consider().is_some() {
             // ∂K/∂ε in ε's geographic axes, at the attitude of the heading put out.
-            let j = roll_pitch_by_tilt(last.own_turn.angle(), epoch.pitch, epoch.roll);
+            let j = roll_pitch_by_tilt(own, epoch.pitch, epoch.roll);
             let g = &mut noise.roll_pitch_gradient;
             let rp = *g;
             for (i, v) in g.iter_mut().enumerate() {
                 *v = rp[0] * j[(0, i)] + rp[1] * j[(1, i)];
             }
         }
-        Some(HeadingTerms {
-            gradient: heading_gradient(&s, true),
+        HeadingTerms {
+            gradient: heading_gradient(s, true),
             noise,
-        })
+        }
     }
 
     pub(super) fn with_sigma(&self, out: StepOutput<SigmaDeferred>) -> StepOutput {

@@ -521,7 +521,7 @@ impl<M: DriftModel> Estimator<M> {
         self.aiding.fresh_reference = None;
 
         let frames = EpochFrames::with_slow_frames(&epoch, &self.filter.est, &mut self.slow)?;
-        let heading = self.solve_heading(&frames, esg.t_ns)?;
+        let heading = self.solve_heading(&frames, &epoch, esg.t_ns)?;
         let (own, degraded, reference_stale) =
             (heading.own, heading.degraded, heading.reference_stale);
         self.map_drift(&frames, epoch, heading, mode_change.is_some());

@@ -2,7 +2,7 @@
 //! non-zero rows of F (18) evaluated every [`DYNAMICS_PERIOD_S`] and held in between, Φ taken
 //! over each held interval; the heading σ over an ESG outage.
 
-use std::cell::OnceCell;
+use std::cell::{Cell, OnceCell};
 
 use super::heading::{HeadingSolution, LastHeading};
 use super::{DriftModel, Estimator, Mode, StepError, StepGeometry};
@@ -57,7 +57,11 @@ impl<M: DriftModel> Estimator<M> {
             h1: self.filter.est.h1,
             int: self.filter.int,
             own_turn: h.own_turn,
-            terms: OnceCell::new(),
+            terms: match &h.sens {
+                Some(s) => OnceCell::from(Some(self.heading_terms_from(s, h.own, &epoch))),
+                None => OnceCell::new(),
+            },
+            asked: Cell::new(false),
         });
         // ω^i is set below.
         self.track.geometry = Some(StepGeometry {
@@ -77,7 +81,7 @@ impl<M: DriftModel> Estimator<M> {
         if due {
             // A held mapping heading does not depend on the state.
             let grad = if correction && h.mappable {
-                self.heading_terms().map(|t| t.gradient)
+                self.memo_terms().map(|t| t.gradient)
             } else {
                 None
             };
