@@ -2,9 +2,16 @@
 //! on another branch, degraded where the triad carries no azimuth; the heading that maps the
 //! drift (9) in the mode's attitude source; the heading σ.
 
+use std::cell::{Cell, OnceCell};
+
 use super::{DriftModel, Estimator, HeadingNoise, Mode, SigmaDeferred, StepError, StepOutput};
-use crate::core::model::{heading_sensitivity_in, Epoch, EpochFrames, HeadingSensitivity};
+use crate::core::model::{
+    heading_gradient, heading_sensitivity_in, heading_slope_in, roll_pitch_by_tilt, Epoch,
+    EpochFrames, HeadingSensitivity,
+};
+use crate::core::state::StateRow;
 use esg_model::earth::{wrap_pi, wrap_two_pi};
+use esg_model::frames::{Dcm, Inertial, QuasiInertial, Vec3};
 use esg_model::triad::Turn;
 
 /// Time constant of the mean heading that maps the drift in an ill-conditioned stretch, s:
@@ -17,13 +24,49 @@ const MAX_HEADING_JUMP: f64 = 10.0 * core::f64::consts::PI / 180.0;
 /// rad/s.
 const MAX_TURN_RATE: f64 = 3.0 * core::f64::consts::PI / 180.0;
 
+/// The last step's own heading with what its sensitivities (10)–(11) are evaluated from (with
+/// the step's epoch, in its geometry):
+/// only where its σ is asked for (the output rate, not every working step) or the correction's
+/// drift Jacobian needs ∂K/∂x, once.
+#[derive(Clone)]
+pub(super) struct LastHeading {
+    pub frames: EpochFrames,
+    /// ĥ1^i and the int axes of the step.
+    pub h1: Vec3<Inertial>,
+    pub int: Dcm<QuasiInertial, Inertial>,
+    pub own_turn: Turn,
+    pub terms: OnceCell<Option<HeadingTerms>>,
+    /// σ was asked for: the next step evaluates its terms with the heading, not after.
+    pub asked: Cell<bool>,
+}
+
+// `terms` is a memo of values derived from the other fields, not state: left out.
+impl core::fmt::Debug for LastHeading {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("LastHeading")
+            .field("frames", &self.frames)
+            .field("h1", &self.h1)
+            .field("int", &self.int)
+            .field("own_turn", &self.own_turn)
+            .finish_non_exhaustive()
+    }
+}
+
+/// ∂K/∂x of the output heading and its per-sample noise.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct HeadingTerms {
+    pub gradient: StateRow,
+    pub noise: HeadingNoise,
+}
+
 /// The heading a step solved, and how the drift is mapped with it.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct HeadingSolution {
     /// The own heading (the fixed point, or the guess it started from when refused).
     pub own_turn: Turn,
     pub own: f64,
-    pub sens: HeadingSensitivity,
+    /// The full sensitivity, where the last step's σ was asked for.
+    pub sens: Option<HeadingSensitivity>,
     /// Not a valid solution: no fixed point, or an ill-conditioned triad.
     pub degraded: bool,
     /// Good enough to map the drift with.
@@ -65,12 +108,29 @@ impl<M: DriftModel> Estimator<M> {
             .filter(|k| wrap_pi(k.angle() - guess).abs() <= max_jump);
         let own_turn = solved.unwrap_or(guess_turn);
         let own = own_turn.angle();
-        let sens =
-            heading_sensitivity_in(frames, &self.filter.est, epoch, &self.filter.int, &own_turn)?;
         // Near the vertical the spin axis carries no azimuth: G_K → 1 and the fixed point
         // amplifies every error by 1/(1 − G_K). Such a heading is put out, flagged, but
         // neither kept as the next guess nor used to map the drift.
-        let conditioning = 1.0 - sens.by_h2_heading;
+        // G_K alone, or with everything else where σ is likely asked for again (the same
+        // numbers either way).
+        let eager = self
+            .track
+            .last_heading
+            .as_ref()
+            .is_some_and(|l| l.asked.get());
+        let (slope, sens) = if eager {
+            let s = heading_sensitivity_in(
+                frames,
+                &self.filter.est.h1,
+                epoch,
+                &self.filter.int,
+                &own_turn,
+            )?;
+            (s.by_h2_heading, Some(s))
+        } else {
+            (heading_slope_in(frames, &own_turn)?, None)
+        };
+        let conditioning = 1.0 - slope;
         let degraded = solved.is_none() || conditioning < self.tuning.min_triad_conditioning;
         let mappable = !degraded && conditioning >= self.tuning.map_min_conditioning;
         self.track.mappable = mappable;
@@ -129,8 +189,8 @@ impl<M: DriftModel> Estimator<M> {
     /// the triad and the fixed point, gain 1/(1 − G_K)); π where the triad has no azimuth.
     /// `None` before the first heading.
     pub fn heading_sigma(&self) -> Option<f64> {
-        let grad = &self.track.geometry.as_ref()?.heading_gradient;
-        let noise = &self.track.heading_noise;
+        let terms = self.heading_terms()?;
+        let (grad, noise) = (&terms.gradient, &terms.noise);
         if noise.no_azimuth {
             return Some(core::f64::consts::PI);
         }
@@ -151,11 +211,58 @@ impl<M: DriftModel> Estimator<M> {
     /// ∂K/∂x P ∂K/∂xᵀ, rad² (the rest is the per-sample noise); `None` before the first
     /// heading or where the triad has no azimuth.
     pub fn heading_state_variance(&self) -> Option<f64> {
-        let grad = &self.track.geometry.as_ref()?.heading_gradient;
-        if self.track.heading_noise.no_azimuth {
+        let terms = self.heading_terms()?;
+        if terms.noise.no_azimuth {
             return None;
         }
-        Some(self.filter.cov.output_variance(grad).max(0.0))
+        Some(self.filter.cov.output_variance(&terms.gradient).max(0.0))
+    }
+
+    /// The last step's [`HeadingTerms`], evaluated at the first call after the step; `None`
+    /// before the first heading.
+    pub(super) fn heading_terms(&self) -> Option<&HeadingTerms> {
+        let last = self.track.last_heading.as_ref()?;
+        last.asked.set(true);
+        self.memo_terms()
+    }
+
+    /// [`Estimator::heading_terms`] without marking them asked for.
+    pub(super) fn memo_terms(&self) -> Option<&HeadingTerms> {
+        let last = self.track.last_heading.as_ref()?;
+        let epoch = &self.track.geometry.as_ref()?.epoch;
+        last.terms
+            .get_or_init(|| self.heading_terms_of(last, epoch))
+            .as_ref()
+    }
+
+    /// ∂K/∂x (through the fixed point) and the noise of the heading of `last`.
+    fn heading_terms_of(&self, last: &LastHeading, epoch: &Epoch) -> Option<HeadingTerms> {
+        let s = heading_sensitivity_in(&last.frames, &last.h1, epoch, &last.int, &last.own_turn)
+            .ok()?;
+        Some(self.heading_terms_from(&s, last.own_turn.angle(), epoch))
+    }
+
+    /// The terms of sensitivity `s` of heading `own` at `epoch`.
+    pub(super) fn heading_terms_from(
+        &self,
+        s: &HeadingSensitivity,
+        own: f64,
+        epoch: &Epoch,
+    ) -> HeadingTerms {
+        let mut noise = self.heading_noise_of(s);
+        if self.filter.cov.consider().is_some() {
+            // ∂K/∂ε in ε's geographic axes, at the attitude of the heading put out.
+            let j = roll_pitch_by_tilt(own, epoch.pitch, epoch.roll);
+            let g = &mut noise.roll_pitch_gradient;
+            let rp = *g;
+            for (i, v) in g.iter_mut().enumerate() {
+                *v = rp[0] * j[(0, i)] + rp[1] * j[(1, i)];
+            }
+        }
+        HeadingTerms {
+            gradient: heading_gradient(s, true),
+            noise,
+        }
     }
 
     pub(super) fn with_sigma(&self, out: StepOutput<SigmaDeferred>) -> StepOutput {
