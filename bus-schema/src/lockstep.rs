@@ -34,6 +34,12 @@ use iceoryx2::prelude::*;
 use crate::ports::PubSubService;
 use crate::qos::Topic;
 
+/// Samples per notification on `ssgc/esg` and `ssgc/imu` in lockstep (`--speed max`, the
+/// simulator and the replay): a notification costs as much as a third of a send, and a
+/// consumer that is awake reads the queue without it. Far below the 1 024-sample queue, so the
+/// consumer is always told of most of what waits when the producer blocks on it.
+pub const LOCKSTEP_NOTIFY_EVERY: u64 = 32;
+
 /// Pause between two attempts while a subscriber completes its connection.
 const RETRY_PAUSE: Duration = Duration::from_micros(100);
 

@@ -97,11 +97,7 @@ pub struct Channel<T: Outgoing> {
     unnotified: u64,
 }
 
-/// Samples per notification on `ssgc/esg` and `ssgc/imu` in lockstep (`--speed max`): a
-/// notification costs as much as a third of a send, and a consumer that is awake reads the
-/// queue without it. Far below the 1 024-sample queue, so the consumer is always told of most
-/// of what waits when the producer blocks on it.
-pub const LOCKSTEP_NOTIFY_EVERY: u64 = 32;
+pub use bus_schema::lockstep::LOCKSTEP_NOTIFY_EVERY;
 
 impl<T: Outgoing> Channel<T> {
     fn open(node: &Node<ipc::Service>, stop: &'static AtomicBool) -> Result<Self, OpenError> {

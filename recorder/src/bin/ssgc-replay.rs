@@ -3,7 +3,8 @@
 //!
 //! Same services and QoS (through `bus-schema`), the same lossless sending
 //! ([`bus_schema::lockstep::send_lossless`]) with a notification on the event service after
-//! each sample, in the recording's order (the aiding of a step before its ESG sample). Each
+//! each sample (at `max` once per [`LOCKSTEP_NOTIFY_EVERY`] samples of `ssgc/esg` and
+//! `ssgc/imu`, and at the end), in the recording's order (the aiding of a step before its ESG sample). Each
 //! sample keeps its recorded `seq` and `t_ns`; `publish_mono_ns` is stamped anew. `--speed 1`
 //! keeps the recorded spacing of `t_ns` (absolute deadlines, [`sensors_sim::pacing::Pacer`]),
 //! `N` is N times faster, `max` runs in lockstep with back-pressure after waiting for the
@@ -22,7 +23,7 @@ use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use bus_schema::lockstep::{self, SendLosslessError};
+use bus_schema::lockstep::{self, SendLosslessError, LOCKSTEP_NOTIFY_EVERY};
 use bus_schema::ports::{self, OpenError, PubSubService};
 use bus_schema::{monotonic_ns, qos, AidingSample, EsgSample, ImuSample, Topic, TruthSample};
 use iceoryx2::port::notifier::Notifier;
@@ -165,6 +166,11 @@ struct Outlet<T: Topic> {
     publisher: Publisher<ipc::Service, T, ()>,
     notifier: Notifier<ipc::Service>,
     sent: u64,
+    /// Samples per notification: as the simulator's ([`LOCKSTEP_NOTIFY_EVERY`] for `ssgc/esg`
+    /// and `ssgc/imu` at `max`), 1 otherwise.
+    notify_every: u64,
+    /// Samples sent since the last notification.
+    unnotified: u64,
 }
 
 impl<T: Topic> Outlet<T> {
@@ -189,6 +195,8 @@ impl<T: Topic> Outlet<T> {
             publisher,
             notifier,
             sent: 0,
+            notify_every: 1,
+            unnotified: 0,
         })
     }
 
@@ -200,11 +208,24 @@ impl<T: Topic> Outlet<T> {
             qos::LOCKSTEP_STALL_TIMEOUT,
         )
         .map_err(RunError::Send)?;
+        self.sent += 1;
+        self.unnotified += 1;
+        if self.unnotified >= self.notify_every {
+            self.flush()?;
+        }
+        Ok(())
+    }
+
+    /// Notifies the samples sent since the last notification, if any.
+    fn flush(&mut self) -> Result<(), RunError> {
+        if self.unnotified == 0 {
+            return Ok(());
+        }
+        self.unnotified = 0;
         self.notifier
             .notify()
-            .map_err(|e| RunError::Notify(T::QOS.event, format!("{e:?}")))?;
-        self.sent += 1;
-        Ok(())
+            .map(|_| ())
+            .map_err(|e| RunError::Notify(T::QOS.event, format!("{e:?}")))
     }
 
     fn subscribers(&self) -> usize {
@@ -305,7 +326,15 @@ fn run(cli: &Cli) -> Result<(), RunError> {
     }
     let pacer = match cli.speed {
         Speed::Factor(f) => Some(Pacer::new(10_000_000, f)),
-        Speed::Max => None,
+        Speed::Max => {
+            for o in esg.iter_mut() {
+                o.notify_every = LOCKSTEP_NOTIFY_EVERY;
+            }
+            for o in imu.iter_mut() {
+                o.notify_every = LOCKSTEP_NOTIFY_EVERY;
+            }
+            None
+        }
     };
     let first_t_ns = scan.first_t_ns.unwrap_or(0);
     let started = Instant::now();
@@ -354,6 +383,12 @@ fn run(cli: &Cli) -> Result<(), RunError> {
         Ok(())
     });
     decoding?;
+    if let Some(o) = imu.as_mut() {
+        o.flush()?;
+    }
+    if let Some(o) = esg.as_mut() {
+        o.flush()?;
+    }
     report(
         started,
         first_t_ns,
