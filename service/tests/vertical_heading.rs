@@ -88,7 +88,7 @@ fn run(grade: ImuGrade, name: &str, seed: u64) -> Figures {
             est.aiding(&aid);
             if let Some(v) = &mut vertical {
                 v.on_aiding(&aid);
-                est.set_vertical_tilt_covariance(v.correlated_covariance());
+                est.set_vertical_tilt_covariance(v.correlated_covariance(), v.heading());
                 if let Some((variance, tau_s)) = v.tilt_wander() {
                     est.set_vertical_tilt_wander(variance, tau_s);
                 }

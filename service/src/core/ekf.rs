@@ -96,6 +96,8 @@ pub struct Covariance {
     held_s: f64,
     /// The Schmidt consider block, when the vertical's error is correlated (docs/vertical.md §6).
     consider: Option<Consider>,
+    /// The vertical's heading at the last feed of the block, rad (NaN: none yet).
+    consider_heading: f64,
 }
 
 /// Dimension of the consider state: the constant tilt (E, N) and its wander (E, N).
@@ -172,6 +174,7 @@ impl Covariance {
             f: SMatrix::zeros(),
             held_s: 0.0,
             consider: None,
+            consider_heading: f64::NAN,
         }
     }
 
@@ -185,18 +188,39 @@ impl Covariance {
         self.consider = consider;
     }
 
-    /// Takes the vertical's current tilt covariance `p` (E, N), right after a propagation:
-    /// the wander ε_w keeps the variance `wander_var` per axis (at most half the smaller
-    /// variance of `p`), its correlation with x decays by `rho` = exp(−Δt/τ) over the
-    /// propagation; the constant ε_c has the rest, p − wander, its new value the old one mapped
-    /// by A = L_new L_old⁻¹ (Cholesky factors): a fully correlated random constant whose
-    /// covariance follows the vertical's, P_xε_c ← P_xε_c Aᵀ. The first ε (or one after a
-    /// non-positive-definite P) is uncorrelated with x; `None` removes the block.
-    pub fn feed_consider(&mut self, p: Option<&Matrix2<f64>>, wander_var: f64, rho: f64) {
+    /// Takes the vertical's current tilt covariance `p` (E, N) and heading `heading` (rad),
+    /// right after a propagation. Both parts of ε are fixed in body axes (the accelerometers'
+    /// bias, misalignment and instability): a turn by ΔK since the last feed rotates them in
+    /// geographic axes, ε ← T(ΔK) ε (docs/vertical.md §6). The wander ε_w keeps the variance
+    /// `wander_var` per axis (at most half the smaller variance of `p`), its correlation with x
+    /// decays by `rho` = exp(−Δt/τ) over the propagation; the constant ε_c has the rest,
+    /// p − wander, its new value the old one turned and then mapped by A = L_new L_T⁻¹
+    /// (Cholesky factors of p − wander and of the turned old covariance T P_old Tᵀ): a fully
+    /// correlated random constant whose covariance follows the vertical's,
+    /// P_xε_c ← P_xε_c (A T)ᵀ. The first ε (or one after a non-positive-definite P) is
+    /// uncorrelated with x; `None` removes the block.
+    pub fn feed_consider(
+        &mut self,
+        p: Option<&Matrix2<f64>>,
+        heading: f64,
+        wander_var: f64,
+        rho: f64,
+    ) {
         let Some(pn) = p else {
             self.consider = None;
+            self.consider_heading = f64::NAN;
             return;
         };
+        let turn = if (heading - self.consider_heading).is_finite() {
+            let (s, c) = (heading - self.consider_heading).sin_cos();
+            // Body-fixed (E, N) components at a heading turned clockwise by ΔK.
+            Matrix2::new(c, s, -s, c)
+        } else {
+            Matrix2::identity()
+        };
+        if heading.is_finite() {
+            self.consider_heading = heading;
+        }
         let pn = (pn + pn.transpose()) * 0.5;
         let w = wander_var
             .max(0.0)
@@ -205,14 +229,17 @@ impl Covariance {
         let mut p_xe = SMatrix::<f64, N, NC>::zeros();
         if let (Some(c), Some(ln)) = (&self.consider, pc.cholesky()) {
             let pc_old = c.p_ee.fixed_view::<2, 2>(0, 0).into_owned();
-            if let Some(lo) = pc_old.cholesky() {
-                let a = ln.l() * lo.l().try_inverse().unwrap_or_else(Matrix2::zeros);
+            let pc_turned = turn * pc_old * turn.transpose();
+            if let Some(lo) = ((pc_turned + pc_turned.transpose()) * 0.5).cholesky() {
+                let a = ln.l() * lo.l().try_inverse().unwrap_or_else(Matrix2::zeros) * turn;
                 let xc = c.p_xe.fixed_columns::<2>(0) * a.transpose();
                 p_xe.fixed_columns_mut::<2>(0).copy_from(&xc);
             }
             let w_old = c.p_ee[(2, 2)];
             if w_old > 0.0 && w > 0.0 {
-                let xw = c.p_xe.fixed_columns::<2>(2) * (rho * (w / w_old).sqrt());
+                // Isotropic: the turn keeps its covariance, and turns its correlation with x.
+                let xw =
+                    c.p_xe.fixed_columns::<2>(2) * turn.transpose() * (rho * (w / w_old).sqrt());
                 p_xe.fixed_columns_mut::<2>(2).copy_from(&xw);
             }
         }
@@ -557,6 +584,9 @@ pub struct CovarianceState {
     /// The consider block: P_εε (NC×NC) then P_xε (N×NC), column-major; absent without one.
     #[serde(default)]
     pub consider: Option<Vec<f64>>,
+    /// The vertical's heading at the consider block's last feed, rad; absent without one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub consider_heading: Option<f64>,
 }
 
 impl Covariance {
@@ -576,6 +606,7 @@ impl Covariance {
                 v.extend_from_slice(c.p_xe.as_slice());
                 v
             }),
+            consider_heading: Some(self.consider_heading).filter(|h| h.is_finite()),
         }
     }
 
@@ -614,6 +645,7 @@ impl Covariance {
             f: SMatrix::zeros(),
             held_s: state.held_s,
             consider,
+            consider_heading: state.consider_heading.unwrap_or(f64::NAN),
         })
     }
 }
@@ -890,7 +922,7 @@ mod tests {
         let c = *cov.consider().unwrap();
         let pn = Matrix2::new(0.09, 0.01, 0.01, 0.04);
         let w = 0.01;
-        cov.feed_consider(Some(&pn), w, 0.5);
+        cov.feed_consider(Some(&pn), 0.3, w, 0.5);
         let a = cov.augmented();
         let got = cov.consider().unwrap();
         assert!((got.tilt_covariance() - pn).abs().max() < 1e-15);
@@ -909,10 +941,38 @@ mod tests {
         let xw = c.p_xe.fixed_columns::<2>(2) * (0.5 * (w / c.p_ee[(2, 2)]).sqrt());
         assert!((got.p_xe.fixed_columns::<2>(2) - xw).abs().max() < 1e-15);
         // Zero (not positive definite): ε no longer correlated with x; None: no block.
-        cov.feed_consider(Some(&Matrix2::zeros()), w, 0.5);
+        cov.feed_consider(Some(&Matrix2::zeros()), 0.3, w, 0.5);
         assert_eq!(cov.consider().unwrap().p_xe, SMatrix::<f64, N, NC>::zeros());
-        cov.feed_consider(None, w, 0.5);
+        cov.feed_consider(None, 0.3, w, 0.5);
         assert!(cov.consider().is_none());
+    }
+
+    #[test]
+    fn a_turn_turns_the_body_fixed_tilt_constant_and_its_correlation_with_x() {
+        // Isotropic tilt covariance: its Cholesky factor cannot see a turn, the heading must.
+        let pn = Matrix2::identity() * 1e-8;
+        let w = 1e-10;
+        let mut cov = considered();
+        cov.feed_consider(Some(&pn), 0.0, w, 1.0);
+        let mut c = *cov.consider().unwrap();
+        // x correlated with ε_E only, ε_w likewise.
+        c.p_xe.fill(0.0);
+        c.p_xe[(0, 0)] = 1e-5;
+        c.p_xe[(0, 2)] = 1e-6;
+        cov.set_consider(Some(c));
+        // Bow from north to east (+90°): a body-fixed error along E at K = 0 (starboard
+        // down) is along −N at K = 90° (starboard points south).
+        cov.feed_consider(Some(&pn), std::f64::consts::FRAC_PI_2, w, 1.0);
+        let got = cov.consider().unwrap().p_xe;
+        assert!(got[(0, 0)].abs() < 1e-18, "{got}");
+        assert!((got[(0, 1)] + 1e-5).abs() < 1e-17, "{got}");
+        assert!(got[(0, 2)].abs() < 1e-18 && (got[(0, 3)] + 1e-6).abs() < 1e-17);
+        // No turn: as before the turn (the scaling map only).
+        cov.feed_consider(Some(&pn), std::f64::consts::FRAC_PI_2, w, 1.0);
+        assert!((cov.consider().unwrap().p_xe - got).abs().max() < 1e-18);
+        // A checkpoint keeps the heading the next feed turns from.
+        let back = Covariance::from_state(&cov.export_state(), false).unwrap();
+        assert_eq!(back.consider_heading, std::f64::consts::FRAC_PI_2);
     }
 
     #[test]

@@ -744,7 +744,8 @@ impl<W: Stopwatch> Pipeline<W> {
             if matches!(self.vertical, Vertical::Imu(_)) {
                 // The consider state's covariance, for the update this aiding brings.
                 let tilt = self.vertical.correlated_covariance();
-                self.est.set_vertical_tilt_covariance(tilt);
+                self.est
+                    .set_vertical_tilt_covariance(tilt, self.vertical.heading());
                 if let Some((variance, tau_s)) = self.vertical.tilt_wander() {
                     self.est.set_vertical_tilt_wander(variance, tau_s);
                 }

@@ -122,6 +122,15 @@ impl Vertical {
         }
     }
 
+    /// The strapdown heading of the IMU vertical, rad, at which [`Vertical::correlated_covariance`]
+    /// holds; NaN for the given vertical.
+    pub fn heading(&self) -> f64 {
+        match self {
+            Vertical::Imu(v) => v.filter().heading(),
+            Vertical::Given { .. } => f64::NAN,
+        }
+    }
+
     /// The wander of the tilt error (the accelerometer instability, b1/g): variance per axis,
     /// rad², and time constant, s; `None` for the given vertical.
     pub fn tilt_wander(&self) -> Option<(f64, f64)> {

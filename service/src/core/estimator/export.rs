@@ -201,6 +201,7 @@ impl<M: DriftModel> Estimator<M> {
                 omega: Vec3::from_array(state.omega),
                 // Handed in again by the shell before the next measurement.
                 vertical_tilt: None,
+                vertical_heading: f64::NAN,
                 vertical_wander: (0.0, f64::INFINITY),
             },
             clock: StepClock {

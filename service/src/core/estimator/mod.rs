@@ -73,6 +73,9 @@ struct FilterState {
     /// The vertical's roll/pitch error covariance handed in, rad², taken into the consider
     /// block at the next propagation (`None`: a white vertical, no consider block).
     vertical_tilt: Option<Matrix2<f64>>,
+    /// The vertical's heading when that covariance was handed in, rad: the tilt error is fixed
+    /// in body axes and turns with the ship in geographic axes.
+    vertical_heading: f64,
     /// The wander part of that error: variance per axis, rad², and time constant, s.
     vertical_wander: (f64, f64),
 }
@@ -209,6 +212,7 @@ impl<M: DriftModel> Estimator<M> {
                 int: Dcm::identity(),
                 omega: Vec3::zeros(),
                 vertical_tilt: None,
+                vertical_heading: f64::NAN,
                 vertical_wander: (0.0, f64::INFINITY),
             },
             clock: StepClock {
@@ -267,8 +271,11 @@ impl<M: DriftModel> Estimator<M> {
     /// at the next measurement's propagation.
     /// The tuning's `roll_pitch_sigma` is then the white part only. `None` (the default, the
     /// given vertical): white errors, no consider state, the filter exactly as without it.
-    pub fn set_vertical_tilt_covariance(&mut self, p: Option<Matrix2<f64>>) {
+    /// `heading`: the vertical's heading, rad, at which `p` holds (the error is fixed in body
+    /// axes: a turn rotates it in geographic axes).
+    pub fn set_vertical_tilt_covariance(&mut self, p: Option<Matrix2<f64>>, heading: f64) {
         self.filter.vertical_tilt = p.filter(|m| m.iter().all(|v| v.is_finite()));
+        self.filter.vertical_heading = heading;
     }
 
     /// The part of that tilt error that wanders (a first-order Gauss–Markov process: the

@@ -64,6 +64,7 @@ impl<M: DriftModel> Estimator<M> {
                 let (wander, tau) = self.filter.vertical_wander;
                 self.filter.cov.feed_consider(
                     self.filter.vertical_tilt.as_ref(),
+                    self.filter.vertical_heading,
                     wander,
                     (-dt / tau).exp(),
                 );
