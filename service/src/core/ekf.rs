@@ -584,8 +584,8 @@ pub struct CovarianceState {
     /// The consider block: P_εε (NC×NC) then P_xε (N×NC), column-major; absent without one.
     #[serde(default)]
     pub consider: Option<Vec<f64>>,
-    /// The vertical's heading at the consider block's last feed, rad; absent without one.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    /// The vertical's heading at the consider block's last feed, rad; `None` without one.
+    #[serde(default)]
     pub consider_heading: Option<f64>,
 }
 

@@ -32,7 +32,8 @@ pub const MAGIC: [u8; 8] = *b"SSGCCKPT";
 /// 2: the degraded-heading and lockout-recovery state (mean heading, gated run).
 /// 3: the interval the held F has run (`CovarianceState::held_s`).
 /// 4: the consider block of the vertical's tilt (`CovarianceState::consider`).
-pub const CHECKPOINT_VERSION: u32 = 4;
+/// 5: the vertical's heading at that block's last feed (`CovarianceState::consider_heading`).
+pub const CHECKPOINT_VERSION: u32 = 5;
 /// Magic, version, length, CRC.
 const HEADER_LEN: usize = 8 + 4 + 8 + 4;
 /// Largest payload accepted (a state is about 5 kB).
