@@ -679,7 +679,7 @@ impl Recording {
                     bytes: &self.bytes,
                     chunks,
                     next: 0,
-                    current: None,
+                    chunk: ChunkRecords::default(),
                     channels_checked: false,
                 }
             }
@@ -718,8 +718,127 @@ fn indexes_every_chunk(summary: &Summary) -> bool {
             .all(|c| !c.message_index_offsets.is_empty())
 }
 
-/// The messages of one chunk.
-type ChunkMessages<'a> = Box<dyn Iterator<Item = Result<mcap::Message<'a>, McapError>> + 'a>;
+/// One chunk's records, decompressed into a buffer kept from chunk to chunk (no allocation
+/// or copy per message, unlike `Summary::stream_chunk`).
+#[derive(Default)]
+struct ChunkRecords {
+    records: Vec<u8>,
+    pos: usize,
+    zstd: Option<zstd::bulk::Decompressor<'static>>,
+}
+
+/// Bytes of a message record before its data: channel id, sequence, log and publish time.
+const MESSAGE_HEADER_LEN: usize = 2 + 4 + 8 + 8;
+/// Bytes of a record's opcode and length.
+const RECORD_PREFIX_LEN: usize = 1 + 8;
+/// The largest chunk a reader decompresses (ours are about 1 MiB).
+const MAX_CHUNK_BYTES: u64 = 1 << 30;
+
+impl ChunkRecords {
+    /// Decompresses the chunk of `index` and checks its CRC.
+    fn load(&mut self, bytes: &[u8], index: &ChunkIndex) -> Result<(), String> {
+        let start = index.chunk_start_offset as usize + RECORD_PREFIX_LEN;
+        let end = (index.chunk_start_offset + index.chunk_length) as usize;
+        let body = bytes
+            .get(start..end)
+            .ok_or("a chunk of the index lies outside the file")?;
+        let (header, data) = match mcap::read::parse_record(mcap::records::op::CHUNK, body) {
+            Ok(mcap::records::Record::Chunk { header, data }) => (header, data),
+            Ok(_) => return Err("the index points at a record that is not a chunk".to_owned()),
+            Err(e) => return Err(e.to_string()),
+        };
+        if header.uncompressed_size > MAX_CHUNK_BYTES {
+            return Err(format!("a chunk of {} bytes", header.uncompressed_size));
+        }
+        let size = header.uncompressed_size as usize;
+        self.records.clear();
+        self.pos = 0;
+        match header.compression.as_str() {
+            "" => self.records.extend_from_slice(&data),
+            "zstd" => {
+                self.records.reserve(size);
+                let z = match &mut self.zstd {
+                    Some(z) => z,
+                    None => self
+                        .zstd
+                        .insert(zstd::bulk::Decompressor::new().map_err(|e| e.to_string())?),
+                };
+                z.decompress_to_buffer(&data, &mut self.records)
+                    .map_err(|e| format!("zstd: {e}"))?;
+            }
+            "lz4" => {
+                use std::io::Read;
+                self.records.reserve(size);
+                lz4::Decoder::new(&data[..])
+                    .and_then(|mut d| d.read_to_end(&mut self.records))
+                    .map_err(|e| format!("lz4: {e}"))?;
+            }
+            other => return Err(format!("unsupported chunk compression {other:?}")),
+        }
+        if self.records.len() != size {
+            return Err(format!(
+                "a chunk decompresses to {} bytes, its header says {size}",
+                self.records.len()
+            ));
+        }
+        if header.uncompressed_crc != 0 && crc32fast::hash(&self.records) != header.uncompressed_crc
+        {
+            return Err("chunk CRC mismatch".to_owned());
+        }
+        Ok(())
+    }
+
+    /// The next message record of the chunk (other records skipped): its header and the range
+    /// of its data in [`ChunkRecords::records`]; `None` at the chunk's end.
+    fn next_message(&mut self) -> Result<Option<(MessageHeader, usize, usize)>, String> {
+        let r = &self.records;
+        while self.pos < r.len() {
+            let prefix = r
+                .get(self.pos..self.pos + RECORD_PREFIX_LEN)
+                .ok_or("a record cut at the end of its chunk")?;
+            let op = prefix[0];
+            let len = u64::from_le_bytes(prefix[1..].try_into().unwrap_or_default());
+            let start = self.pos + RECORD_PREFIX_LEN;
+            let end = usize::try_from(len)
+                .ok()
+                .and_then(|len| start.checked_add(len))
+                .filter(|end| *end <= r.len())
+                .ok_or("a record runs past the end of its chunk")?;
+            self.pos = end;
+            if op != mcap::records::op::MESSAGE {
+                continue;
+            }
+            let h = r
+                .get(start..start + MESSAGE_HEADER_LEN)
+                .filter(|_| end >= start + MESSAGE_HEADER_LEN)
+                .ok_or("a message record shorter than its header")?;
+            let u64_at = |i: usize| u64::from_le_bytes(h[i..i + 8].try_into().unwrap_or_default());
+            let header = MessageHeader {
+                channel_id: u16::from_le_bytes([h[0], h[1]]),
+                sequence: u32::from_le_bytes([h[2], h[3], h[4], h[5]]),
+                log_time: u64_at(6),
+                publish_time: u64_at(14),
+            };
+            return Ok(Some((header, start + MESSAGE_HEADER_LEN, end)));
+        }
+        Ok(None)
+    }
+}
+
+/// One message as read: its channel, header and bytes (in the file, or in the current chunk).
+struct Raw<'a> {
+    channel: std::sync::Arc<mcap::Channel<'a>>,
+    header: MessageHeader,
+    data: RawData<'a>,
+}
+
+/// Where a [`Raw`] message's bytes are.
+enum RawData<'a> {
+    /// Read by the mcap crate (the linear reader).
+    Own(std::borrow::Cow<'a, [u8]>),
+    /// This range of the current chunk's records.
+    Chunk(usize, usize),
+}
 
 /// Where [`Entries`] reads from.
 // One per pass over a file, never moved per message: boxing the stream gains nothing.
@@ -733,7 +852,8 @@ enum Source<'a> {
         bytes: &'a [u8],
         chunks: Vec<&'a ChunkIndex>,
         next: usize,
-        current: Option<ChunkMessages<'a>>,
+        /// The current chunk's records, decompressed, and where the next one starts.
+        chunk: ChunkRecords,
         /// Every channel of the summary was checked (also those of chunks skipped).
         channels_checked: bool,
     },
@@ -852,9 +972,20 @@ impl Iterator for Headers<'_> {
 impl<'a> Entries<'a> {
     /// The next MCAP message of the source; `Err` for a channel or a structure refused before
     /// any message.
-    fn next_raw(&mut self) -> Result<Option<Result<mcap::Message<'a>, McapError>>, RecordingError> {
+    fn next_raw(&mut self) -> Result<Option<Result<Raw<'a>, McapError>>, RecordingError> {
         match &mut self.source {
-            Source::Linear(Ok(stream)) => Ok(stream.next()),
+            Source::Linear(Ok(stream)) => Ok(stream.next().map(|m| {
+                m.map(|m| Raw {
+                    channel: m.channel,
+                    header: MessageHeader {
+                        channel_id: 0,
+                        sequence: m.sequence,
+                        log_time: m.log_time,
+                        publish_time: m.publish_time,
+                    },
+                    data: RawData::Own(m.data),
+                })
+            })),
             Source::Linear(Err(detail)) => Err(RecordingError::Corrupt {
                 path: self.path.to_path_buf(),
                 messages: 0,
@@ -865,7 +996,7 @@ impl<'a> Entries<'a> {
                 bytes,
                 chunks,
                 next,
-                current,
+                chunk,
                 channels_checked,
             } => {
                 if !*channels_checked {
@@ -878,18 +1009,38 @@ impl<'a> Entries<'a> {
                     }
                     return self.next_raw();
                 }
+                let corrupt = |detail: String| RecordingError::Corrupt {
+                    path: self.path.to_path_buf(),
+                    messages: self.messages,
+                    detail,
+                };
                 loop {
-                    if let Some(message) = current.as_mut().and_then(Iterator::next) {
-                        return Ok(Some(message));
+                    match chunk.next_message() {
+                        Ok(Some((header, start, end))) => {
+                            let channel = summary
+                                .channels
+                                .get(&header.channel_id)
+                                .cloned()
+                                .ok_or_else(|| {
+                                    corrupt(format!(
+                                        "message {} of unknown channel {}",
+                                        header.sequence, header.channel_id
+                                    ))
+                                })?;
+                            return Ok(Some(Ok(Raw {
+                                channel,
+                                header,
+                                data: RawData::Chunk(start, end),
+                            })));
+                        }
+                        Ok(None) => {}
+                        Err(e) => return Err(corrupt(e)),
                     }
                     let Some(index) = chunks.get(*next) else {
                         return Ok(None);
                     };
                     *next += 1;
-                    match summary.stream_chunk(bytes, index) {
-                        Ok(messages) => *current = Some(Box::new(messages)),
-                        Err(e) => return Ok(Some(Err(e))),
-                    }
+                    chunk.load(bytes, index).map_err(corrupt)?;
                 }
             }
         }
@@ -938,27 +1089,35 @@ impl<'a> Entries<'a> {
             Ok(checked) => checked,
             Err(e) => return self.failed(e),
         };
+        let header = message.header;
         if !self.wanted.contains(&kind) {
             self.messages += 1;
-            return Some(Ok(Message::Skipped(kind, message.publish_time)));
+            return Some(Ok(Message::Skipped(kind, header.publish_time)));
         }
+        let data: &[u8] = match (&message.data, &self.source) {
+            (RawData::Own(data), _) => data,
+            (RawData::Chunk(start, end), Source::Indexed { chunk, .. }) => {
+                &chunk.records[*start..*end]
+            }
+            (RawData::Chunk(..), Source::Linear(_)) => &[],
+        };
         let decoded = match encoding {
-            Encoding::Protobuf => Recorded::decode_proto(kind, &message.data),
-            Encoding::Json => Recorded::decode_bytes(kind, &message.data),
+            Encoding::Protobuf => Recorded::decode_proto(kind, data),
+            Encoding::Json => Recorded::decode_bytes(kind, data),
         };
         match decoded {
             Ok(sample) => {
                 self.messages += 1;
                 Some(Ok(Message::Decoded(Entry {
-                    log_time_ns: message.log_time,
-                    publish_time_ns: message.publish_time,
+                    log_time_ns: header.log_time,
+                    publish_time_ns: header.publish_time,
                     sample,
                 })))
             }
             Err(source) => self.failed(RecordingError::BadMessage {
                 path: self.path.to_path_buf(),
                 topic: kind.service(),
-                sequence: message.sequence,
+                sequence: header.sequence,
                 source,
             }),
         }
@@ -1084,6 +1243,41 @@ mod tests {
             "{e}"
         );
         std::fs::remove_file(&path).unwrap();
+    }
+
+    #[test]
+    fn a_damaged_chunk_of_a_finished_file_is_named_corrupt_in_one_line() {
+        for compression in [Compression::Zstd, Compression::Lz4, Compression::None] {
+            let path = temp("damaged-chunk");
+            let mut w = RecordingWriter::create(&path, compression, "test").unwrap();
+            for i in 0..5_000u64 {
+                let esg = EsgSample {
+                    seq: i,
+                    t_ns: 1_000 + i,
+                    h1_pickoff: [0.0, (i as f64).cos(), 1.0],
+                    ..EsgSample::default()
+                };
+                w.write(&Recorded::Esg(esg), i).unwrap();
+            }
+            w.finish().unwrap();
+            let clean = std::fs::read(&path).unwrap();
+            let summary = Recording::open(&path).unwrap().summary.unwrap();
+            let chunk = &summary.chunk_indexes[0];
+            // A byte in the middle of the chunk's data.
+            let at = (chunk.chunk_start_offset + chunk.chunk_length / 2) as usize;
+            let mut bytes = clean.clone();
+            bytes[at] ^= 0x5a;
+            std::fs::write(&path, &bytes).unwrap();
+            let recording = Recording::open(&path).unwrap();
+            assert!(recording.is_indexed());
+            let err = recording
+                .entries()
+                .find_map(Result::err)
+                .unwrap_or_else(|| panic!("{compression:?}: the damage went unseen"));
+            assert!(matches!(err, RecordingError::Corrupt { .. }), "{err}");
+            assert_eq!(err.to_string().lines().count(), 1, "{err}");
+            std::fs::remove_file(&path).unwrap();
+        }
     }
 
     #[test]
