@@ -27,6 +27,7 @@
 use core::time::Duration;
 use std::time::Instant;
 
+use iceoryx2::port::notifier::{Notifier, NotifierNotifyError};
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::{BackpressureAction, BackpressureInfo, SendError};
 use iceoryx2::prelude::*;
@@ -39,6 +40,50 @@ use crate::qos::Topic;
 /// consumer that is awake reads the queue without it. Far below the 1 024-sample queue, so the
 /// consumer is always told of most of what waits when the producer blocks on it.
 pub const LOCKSTEP_NOTIFY_EVERY: u64 = 32;
+
+/// The notifications of one topic: one per `every` samples sent (1 unless set, e.g. to
+/// [`LOCKSTEP_NOTIFY_EVERY`] in lockstep), the rest at [`NotifyBatch::flush`].
+#[derive(Debug, Clone, Copy)]
+pub struct NotifyBatch {
+    every: u64,
+    unnotified: u64,
+}
+
+impl Default for NotifyBatch {
+    fn default() -> Self {
+        Self {
+            every: 1,
+            unnotified: 0,
+        }
+    }
+}
+
+impl NotifyBatch {
+    /// Notifies once per `n` samples sent (lockstep only: a consumer waiting for a sample in
+    /// between would wait for the next `n`).
+    pub fn set_every(&mut self, n: u64) {
+        self.every = n.max(1);
+    }
+
+    /// Counts one sample sent and notifies once `every` are unnotified.
+    pub fn sent<S: Service>(&mut self, notifier: &Notifier<S>) -> Result<(), NotifierNotifyError> {
+        self.unnotified += 1;
+        if self.unnotified >= self.every {
+            self.flush(notifier)
+        } else {
+            Ok(())
+        }
+    }
+
+    /// Notifies the samples sent since the last notification, if any.
+    pub fn flush<S: Service>(&mut self, notifier: &Notifier<S>) -> Result<(), NotifierNotifyError> {
+        if self.unnotified == 0 {
+            return Ok(());
+        }
+        self.unnotified = 0;
+        notifier.notify().map(|_| ())
+    }
+}
 
 /// Pause between two attempts while a subscriber completes its connection.
 const RETRY_PAUSE: Duration = Duration::from_micros(100);

@@ -17,7 +17,7 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use bus_schema::lockstep::{self, SendLosslessError};
+use bus_schema::lockstep::{self, NotifyBatch, SendLosslessError};
 use bus_schema::ports::{self, OpenError, PubSubService};
 use bus_schema::{
     monotonic_ns, qos, AidingSample, EsgSample, ImuSample, Topic, TruthSample, ValidationError,
@@ -91,10 +91,8 @@ pub struct Channel<T: Outgoing> {
     notifier: Notifier<ipc::Service>,
     service: PubSubService<ipc::Service, T>,
     next_seq: u64,
-    /// Samples per notification ([`Channel::notify_every`]); 1 unless set.
-    notify_every: u64,
-    /// Samples sent since the last notification.
-    unnotified: u64,
+    /// One notification per [`Channel::notify_every`] samples.
+    notify: NotifyBatch,
 }
 
 pub use bus_schema::lockstep::LOCKSTEP_NOTIFY_EVERY;
@@ -109,8 +107,7 @@ impl<T: Outgoing> Channel<T> {
             notifier,
             service,
             next_seq: 0,
-            notify_every: 1,
-            unnotified: 0,
+            notify: NotifyBatch::default(),
         })
     }
 
@@ -118,18 +115,13 @@ impl<T: Outgoing> Channel<T> {
     /// waiting for the sample in between would wait for the next `n`). [`Channel::flush`]
     /// notifies the rest.
     pub fn notify_every(&mut self, n: u64) {
-        self.notify_every = n.max(1);
+        self.notify.set_every(n);
     }
 
     /// Notifies the samples sent since the last notification, if any.
     pub fn flush(&mut self) -> Result<(), PublishError> {
-        if self.unnotified == 0 {
-            return Ok(());
-        }
-        self.unnotified = 0;
-        self.notifier
-            .notify()
-            .map(|_| ())
+        self.notify
+            .flush(&self.notifier)
             .map_err(|source| PublishError::Notify {
                 service: T::QOS.event,
                 source,
@@ -171,10 +163,12 @@ impl<T: Outgoing> Channel<T> {
             e => PublishError::Send(e),
         })?;
         self.next_seq += 1;
-        self.unnotified += 1;
-        if self.unnotified >= self.notify_every {
-            self.flush()?;
-        }
+        self.notify
+            .sent(&self.notifier)
+            .map_err(|source| PublishError::Notify {
+                service: T::QOS.event,
+                source,
+            })?;
         Ok(publish_mono_ns)
     }
 

@@ -23,7 +23,7 @@ use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use bus_schema::lockstep::{self, SendLosslessError, LOCKSTEP_NOTIFY_EVERY};
+use bus_schema::lockstep::{self, NotifyBatch, SendLosslessError, LOCKSTEP_NOTIFY_EVERY};
 use bus_schema::ports::{self, OpenError, PubSubService};
 use bus_schema::{monotonic_ns, qos, AidingSample, EsgSample, ImuSample, Topic, TruthSample};
 use iceoryx2::port::notifier::Notifier;
@@ -166,11 +166,9 @@ struct Outlet<T: Topic> {
     publisher: Publisher<ipc::Service, T, ()>,
     notifier: Notifier<ipc::Service>,
     sent: u64,
-    /// Samples per notification: as the simulator's ([`LOCKSTEP_NOTIFY_EVERY`] for `ssgc/esg`
-    /// and `ssgc/imu` at `max`), 1 otherwise.
-    notify_every: u64,
-    /// Samples sent since the last notification.
-    unnotified: u64,
+    /// As the simulator's: once per [`LOCKSTEP_NOTIFY_EVERY`] samples of `ssgc/esg` and
+    /// `ssgc/imu` at `max`, after each sample otherwise.
+    notify: NotifyBatch,
 }
 
 impl<T: Topic> Outlet<T> {
@@ -195,8 +193,7 @@ impl<T: Topic> Outlet<T> {
             publisher,
             notifier,
             sent: 0,
-            notify_every: 1,
-            unnotified: 0,
+            notify: NotifyBatch::default(),
         })
     }
 
@@ -209,22 +206,15 @@ impl<T: Topic> Outlet<T> {
         )
         .map_err(RunError::Send)?;
         self.sent += 1;
-        self.unnotified += 1;
-        if self.unnotified >= self.notify_every {
-            self.flush()?;
-        }
-        Ok(())
+        self.notify
+            .sent(&self.notifier)
+            .map_err(|e| RunError::Notify(T::QOS.event, format!("{e:?}")))
     }
 
     /// Notifies the samples sent since the last notification, if any.
     fn flush(&mut self) -> Result<(), RunError> {
-        if self.unnotified == 0 {
-            return Ok(());
-        }
-        self.unnotified = 0;
-        self.notifier
-            .notify()
-            .map(|_| ())
+        self.notify
+            .flush(&self.notifier)
             .map_err(|e| RunError::Notify(T::QOS.event, format!("{e:?}")))
     }
 
@@ -328,10 +318,10 @@ fn run(cli: &Cli) -> Result<(), RunError> {
         Speed::Factor(f) => Some(Pacer::new(10_000_000, f)),
         Speed::Max => {
             for o in esg.iter_mut() {
-                o.notify_every = LOCKSTEP_NOTIFY_EVERY;
+                o.notify.set_every(LOCKSTEP_NOTIFY_EVERY);
             }
             for o in imu.iter_mut() {
-                o.notify_every = LOCKSTEP_NOTIFY_EVERY;
+                o.notify.set_every(LOCKSTEP_NOTIFY_EVERY);
             }
             None
         }
