@@ -737,10 +737,16 @@ const MAX_CHUNK_BYTES: u64 = 1 << 30;
 impl ChunkRecords {
     /// Decompresses the chunk of `index` and checks its CRC.
     fn load(&mut self, bytes: &[u8], index: &ChunkIndex) -> Result<(), String> {
-        let start = index.chunk_start_offset as usize + RECORD_PREFIX_LEN;
-        let end = (index.chunk_start_offset + index.chunk_length) as usize;
-        let body = bytes
-            .get(start..end)
+        let start = usize::try_from(index.chunk_start_offset)
+            .ok()
+            .and_then(|s| s.checked_add(RECORD_PREFIX_LEN));
+        let end = index
+            .chunk_start_offset
+            .checked_add(index.chunk_length)
+            .and_then(|e| usize::try_from(e).ok());
+        let body = start
+            .zip(end)
+            .and_then(|(start, end)| bytes.get(start..end))
             .ok_or("a chunk of the index lies outside the file")?;
         let (header, data) = match mcap::read::parse_record(mcap::records::op::CHUNK, body) {
             Ok(mcap::records::Record::Chunk { header, data }) => (header, data),
