@@ -8,6 +8,7 @@
 //! azimuth observable). The truth is read only to score.
 
 mod normal;
+mod paper;
 
 use esg_model::earth::{wrap_pi, ARCMIN};
 use esg_model::frames::Vec3;
@@ -45,23 +46,12 @@ yaw_period_s = 15
 at_h = 2.5
 to_heading_deg = 120
 rate_deg_s = 1
-[esg]
-k0 = 3.7
-k1N = 0.1
-k2 = -1
-k3N = 0.2
-k4 = 3.72
-k5N = 0.3
-mu12 = 0.2
-mu23 = 0.2
-mu31 = 0.2
-nu12 = 0.1
-nu23 = 0.1
-nu31 = 0.1
+{esg}
 [imu]
 grade = "{grade}"
 lever_arm_m = [0, 0, 5]
-"#
+"#,
+        esg = paper::ESG_TABLE
     );
     Scenario::from_toml_str(&text).unwrap()
 }

@@ -9,6 +9,7 @@
 //! `VERT_TRACE=1` prints the error and σ every 5 min.
 
 mod normal;
+mod paper;
 
 use esg_model::earth::{wrap_pi, ARCSEC};
 use esg_model::frames::Vec3;
@@ -39,24 +40,13 @@ pitch_amp_deg = 2
 pitch_period_s = 7
 yaw_amp_deg = 1
 yaw_period_s = 15
-[esg]
-k0 = 3.7
-k1N = 0.1
-k2 = -1
-k3N = 0.2
-k4 = 3.72
-k5N = 0.3
-mu12 = 0.2
-mu23 = 0.2
-mu31 = 0.2
-nu12 = 0.1
-nu23 = 0.1
-nu31 = 0.1
+{esg}
 [imu]
 grade = "{grade}"
 lever_arm_m = [0, 0, 5]
 {extra}
 "#,
+        esg = paper::ESG_TABLE,
         extra = std::env::var("VERT_EXTRA")
             .unwrap_or_default()
             .replace(';', "\n")
